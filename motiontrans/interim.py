@@ -1,0 +1,94 @@
+"""Per-session intermediate artifacts (format version 1), declared once.
+
+Layout under a stage's output directory, one folder per session::
+
+    ingest/<session_id>/
+        frames.parquet      camera-frame timeline: one row per kept camera frame (INGEST_* columns)
+        images.parquet      the kept frames' encoded JPEG bytes (frame_index, t_ns, jpeg)
+        facts.json          session facts: counts of every drop and repair, trim, sync skew, ...
+    retarget/<session_id>/
+        trajectory.parquet  robot-format trajectory on the same timeline (TRAJECTORY_* columns)
+        facts.json          retargeting facts: residuals, unreachable share, ...
+
+Timeline: ``frame_index`` counts the kept camera frames of one episode from 0; ``t_ns`` is the
+device timestamp of that camera frame (nanoseconds). One session is one episode.
+
+Wrist pose convention for the policy: the **robot hand base** frame expressed in the **camera**
+frame (OpenCV optical), as position (m) and quaternion xyzw. Hand joints are the 6 Inspire joints
+in the canonical order ``HAND_JOINT_ORDER`` in radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+
+INTERIM_FORMAT_VERSION = 1
+
+HAND_JOINT_ORDER: tuple[str, ...] = (
+    "pinky",
+    "ring",
+    "middle",
+    "index",
+    "thumb_bend",
+    "thumb_rotation",
+)
+
+FRAMES_FILE = "frames.parquet"
+IMAGES_FILE = "images.parquet"
+FACTS_FILE = "facts.json"
+TRAJECTORY_FILE = "trajectory.parquet"
+
+
+def _f64(n: int) -> pa.DataType:
+    return pa.list_(pa.float64(), n)
+
+
+# Encoded camera frames kept by ingest (bytes untouched: no re-encoding).
+IMAGES_SCHEMA = pa.schema(
+    [
+        pa.field("frame_index", pa.int32(), nullable=False),
+        pa.field("t_ns", pa.int64(), nullable=False),
+        pa.field("jpeg", pa.binary(), nullable=False),
+    ],
+    metadata={"interim_format_version": str(INTERIM_FORMAT_VERSION)},
+)
+
+# Retargeted, robot-format trajectory: what the shards stage consumes, for both embodiments.
+TRAJECTORY_SCHEMA = pa.schema(
+    [
+        pa.field("frame_index", pa.int32(), nullable=False),
+        pa.field("t_ns", pa.int64(), nullable=False),
+        pa.field("wrist_position", _f64(3), nullable=False),  # hand base in camera frame, m
+        pa.field("wrist_quat_xyzw", _f64(4), nullable=False),
+        pa.field("hand_joints", _f64(6), nullable=False),  # HAND_JOINT_ORDER, rad
+        pa.field("retarget_residual", pa.float64(), nullable=False),  # 0 for robot sessions
+        pa.field("reachable", pa.bool_(), nullable=False),  # Franka IK reached this wrist pose
+    ],
+    metadata={"interim_format_version": str(INTERIM_FORMAT_VERSION)},
+)
+
+
+@dataclass(frozen=True)
+class SessionDirs:
+    """Paths of one session's intermediate artifacts."""
+
+    root: Path
+
+    @property
+    def frames(self) -> Path:
+        return self.root / FRAMES_FILE
+
+    @property
+    def images(self) -> Path:
+        return self.root / IMAGES_FILE
+
+    @property
+    def trajectory(self) -> Path:
+        return self.root / TRAJECTORY_FILE
+
+    @property
+    def facts(self) -> Path:
+        return self.root / FACTS_FILE

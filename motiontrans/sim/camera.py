@@ -1,0 +1,66 @@
+"""Pinhole intrinsics and the OpenCV <-> MuJoCo camera-frame conversion.
+
+Everywhere in the project a camera frame is the **OpenCV optical frame**: x right, y down, z
+forward. MuJoCo cameras look along their local -z with y up, so a MuJoCo camera body frame is the
+OpenCV frame rotated by pi about x.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from motiontrans.geometry import FloatArray
+
+# Rotation taking OpenCV optical axes to MuJoCo camera axes (and back: it is its own inverse).
+OPENCV_TO_MUJOCO_CAMERA = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics at a given image size (no distortion in simulation)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def zed2_like(cls, width: int = 1280, height: int = 720) -> CameraIntrinsics:
+        """ZED2 left camera at HD720 (fx = fy about 527 px), scaled to the requested size."""
+        scale_x, scale_y = width / 1280.0, height / 720.0
+        return cls(width, height, 527.0 * scale_x, 527.0 * scale_y, (width - 1) / 2.0, (height - 1) / 2.0)
+
+    @property
+    def K(self) -> FloatArray:
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def fovy_deg(self) -> float:
+        return math.degrees(2.0 * math.atan(self.height / (2.0 * self.fy)))
+
+    def mjcf_attributes(self) -> dict[str, str]:
+        """Attributes for an MJCF ``<camera>`` that renders exactly these intrinsics."""
+        return {
+            "resolution": f"{self.width} {self.height}",
+            "focalpixel": f"{self.fx:.6f} {self.fy:.6f}",
+            # MuJoCo measures the principal point from the image centre, in pixels.
+            "principalpixel": f"{self.cx - (self.width - 1) / 2.0:.6f} {self.cy - (self.height - 1) / 2.0:.6f}",
+            "sensorsize": f"{self.width * 1e-6:.9f} {self.height * 1e-6:.9f}",
+        }
+
+
+def opencv_pose_to_mujoco(T_world_cam_cv: FloatArray) -> FloatArray:
+    """World pose of an OpenCV optical frame -> world pose of the equivalent MuJoCo camera frame."""
+    out = np.array(T_world_cam_cv, dtype=np.float64, copy=True)
+    out[:3, :3] = out[:3, :3] @ OPENCV_TO_MUJOCO_CAMERA
+    return out
+
+
+def mujoco_pose_to_opencv(T_world_cam_mj: FloatArray) -> FloatArray:
+    """Inverse of :func:`opencv_pose_to_mujoco`."""
+    return opencv_pose_to_mujoco(T_world_cam_mj)
