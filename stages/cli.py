@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import importlib
 import os
+import pkgutil
+import sys
 
 import typer
 
@@ -15,10 +17,29 @@ import typer
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
-# Modules under ``stages`` that contribute commands, in --help order.
-STAGE_MODULES: tuple[str, ...] = (
-    "stages.validate",
-)
+# Stage modules are discovered: every module of the ``stages`` package with a ``register(app)``
+# function contributes its command, named like the module (``serve_ingest`` -> ``serve-ingest``).
+# Adding a stage never edits this file.
+_NOT_STAGES = frozenset({"cli", "common"})
+
+
+def stage_modules() -> list[str]:
+    import stages
+
+    names = (info.name for info in pkgutil.iter_modules(stages.__path__))
+    return sorted(f"stages.{name}" for name in names if name not in _NOT_STAGES)
+
+
+def _modules_for(argv: list[str]) -> list[str]:
+    """Only the invoked stage's module when it is known (DVC runs one stage per process, and
+    importing every stage would pay for torch and mujoco each time); all of them otherwise."""
+    modules = stage_modules()
+    if len(argv) > 1:
+        wanted = f"stages.{argv[1].replace('-', '_')}"
+        if wanted in modules:
+            return [wanted]
+    return modules
+
 
 app = typer.Typer(
     name="motiontrans",
@@ -30,8 +51,10 @@ app = typer.Typer(
 
 
 def _register_all() -> None:
-    for module_name in STAGE_MODULES:
-        importlib.import_module(module_name).register(app)
+    for module_name in _modules_for(sys.argv):
+        module = importlib.import_module(module_name)
+        if hasattr(module, "register"):
+            module.register(app)
 
 
 _register_all()

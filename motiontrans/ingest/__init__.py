@@ -1,0 +1,1 @@
+"""Ingest: validate one raw session and decode it onto the camera-frame timeline."""
