@@ -50,6 +50,13 @@ app = typer.Typer(
 )
 
 
+@app.callback()
+def _root() -> None:
+    """MotionTrans pipeline: human VR + robot recordings -> shards -> cotrained policies."""
+    # An explicit root keeps the app a command group even when only the invoked stage's module
+    # is registered (otherwise Typer would run that single command with the stage name as input).
+
+
 def _register_all() -> None:
     for module_name in _modules_for(sys.argv):
         module = importlib.import_module(module_name)

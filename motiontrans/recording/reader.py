@@ -1,0 +1,786 @@
+"""``read_session``: a format-1 recording -> typed, time-indexed numpy streams.
+
+One pass over the file through :mod:`.mcapscan` (bounds- and CRC-checked). Every message is decoded
+and checked against :mod:`.schema` as it is read, except the JPEG images, which stay encoded in the
+file: :class:`ImageStream` keeps only where each image lies and decodes on request.
+
+``read_session(path)`` is strict: it raises :class:`~motiontrans.errors.SessionError` (with the
+validator's code) unless the file is a valid session. ``read_session(path, strict=False)`` returns
+whatever can be recovered (e.g. from a truncated file) with the problems in ``Session.issues``; it
+raises only when nothing meaningful can be read.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from motiontrans.errors import SessionError
+from motiontrans.geometry import FloatArray
+from motiontrans.recording import codec, issues, mcapscan
+from motiontrans.recording import schema as S
+from motiontrans.recording.issues import Issue
+from motiontrans.recording.schema import ChArUcoBoard, SessionMeta
+
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+_QUAT_NORM_TOL = 1e-3
+
+
+def quat_to_matrix(position: FloatArray, quat_xyzw: FloatArray) -> FloatArray:
+    """Poses (N, 4, 4) from positions (N, 3) and xyzw quaternions (N, 4), normalising the
+    quaternions; rows with a zero or non-finite quaternion come out NaN (never raises)."""
+    n = len(position)
+    out = np.zeros((n, 4, 4))
+    out[:, 3, 3] = 1.0
+    if n == 0:
+        return out
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = quat_xyzw / np.linalg.norm(quat_xyzw, axis=-1, keepdims=True)
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    out[:, 0, 1] = 2 * (x * y - z * w)
+    out[:, 0, 2] = 2 * (x * z + y * w)
+    out[:, 1, 0] = 2 * (x * y + z * w)
+    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    out[:, 1, 2] = 2 * (y * z - x * w)
+    out[:, 2, 0] = 2 * (x * z - y * w)
+    out[:, 2, 1] = 2 * (y * z + x * w)
+    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    out[:, :3, 3] = position
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Streams
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PoseStream:
+    """Poses over time: ``T[i]`` maps ``child_frame_id`` (the tracked thing) into ``frame_id``."""
+
+    topic: str
+    frame_id: str
+    t_ns: IntArray
+    position: FloatArray  # (N, 3) m
+    orientation_xyzw: FloatArray  # (N, 4)
+    T: FloatArray  # (N, 4, 4)
+    child_frame_id: str = ""
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+@dataclass(frozen=True)
+class HandStream:
+    """One hand: 26 OpenXR joints in ``vr_world``. Where ``tracked`` is False the joints are not
+    measurements (the headset's last value, repeated) and must be masked out."""
+
+    side: str
+    t_ns: IntArray
+    positions: FloatArray  # (N, 26, 3) m
+    orientations: FloatArray  # (N, 26, 4) xyzw
+    confidence: FloatArray  # (N,) 0..1
+    tracked: BoolArray  # (N,)
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+@dataclass(frozen=True)
+class FrankaStream:
+    """Measured Franka state: joints and the flange pose in ``robot_base`` at the same instants."""
+
+    t_ns: IntArray
+    q: FloatArray  # (N, 7) rad
+    dq: FloatArray  # (N, 7) rad/s
+    ee: PoseStream  # T_base_flange
+
+    @property
+    def T_base_flange(self) -> FloatArray:  # noqa: N802 - project pose naming
+        return self.ee.T
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+@dataclass(frozen=True)
+class JointStream:
+    """Joint angles over time (Inspire hand: 6 values, rad, hardware order)."""
+
+    topic: str
+    t_ns: IntArray
+    position: FloatArray  # (N, J)
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+@dataclass(frozen=True)
+class ActionStream:
+    """Commanded actions: flange pose in ``robot_base`` and Inspire joints (rad)."""
+
+    t_ns: IntArray
+    ee_position: FloatArray  # (N, 3)
+    ee_orientation_xyzw: FloatArray  # (N, 4)
+    T: FloatArray  # (N, 4, 4) T_base_flange_cmd
+    hand_position: FloatArray  # (N, 6)
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+@dataclass(frozen=True)
+class CameraCalibration:
+    t_ns: int
+    K: FloatArray  # (3, 3)
+    D: FloatArray  # (5,) plumb_bob or (8,) rational_polynomial
+    width: int
+    height: int
+    distortion_model: str
+    R: FloatArray  # (3, 3)
+    P: FloatArray  # (3, 4)
+
+
+@dataclass(frozen=True)
+class Event:
+    t_ns: int
+    type: str
+    detail: str
+
+
+class ImageStream:
+    """Camera images, kept encoded in the file until asked for.
+
+    ``t_ns`` (N,) timestamps; ``encoded(i)`` the JPEG bytes; ``decode(i)`` an HxWx3 uint8 RGB array.
+    """
+
+    def __init__(self, path: Path, t_ns: IntArray, refs: list[mcapscan.MessageRef]) -> None:
+        self.path = Path(path)
+        self.t_ns = t_ns
+        self._refs = refs
+        self._loader: mcapscan.PayloadLoader | None = None
+
+    def __len__(self) -> int:
+        return len(self._refs)
+
+    def encoded(self, i: int) -> bytes:
+        if self._loader is None:
+            self._loader = mcapscan.PayloadLoader(self.path)
+        payload = self._loader.load(self._refs[i])
+        return codec.decode_proto(S.SCHEMA_COMPRESSED_IMAGE, payload).data
+
+    def decode(self, i: int) -> NDArray[np.uint8]:
+        import cv2
+
+        data = np.frombuffer(self.encoded(i), dtype=np.uint8)
+        bgr = cv2.imdecode(data, cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise SessionError(self.path, f"image {i} does not decode as JPEG", code=issues.INVALID_MESSAGE)
+        return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+    def close(self) -> None:
+        if self._loader is not None:
+            self._loader.close()
+            self._loader = None
+
+
+@dataclass(frozen=True)
+class Session:
+    """A read session. Streams a session kind does not have are empty (length 0)."""
+
+    path: Path
+    meta: SessionMeta
+    board: ChArUcoBoard | None
+    images: ImageStream
+    calibration: CameraCalibration | None  # the first one written
+    calibrations: tuple[CameraCalibration, ...]
+    events: tuple[Event, ...]
+    head_pose: PoseStream  # T_vr_world_headset
+    hands: dict[str, HandStream]  # only the sides the file has
+    franka: FrankaStream
+    inspire: JointStream
+    action: ActionStream
+    extrinsic: PoseStream  # T_base_camera (/tf_static)
+    anchor: PoseStream  # T_headset_anchor
+    topic_counts: dict[str, int] = field(default_factory=dict)
+    issues: tuple[Issue, ...] = ()
+    stats: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def kind(self) -> str:
+        return self.meta.session_kind
+
+    @property
+    def session_id(self) -> str:
+        return self.meta.session_id
+
+    @property
+    def abandoned(self) -> bool:
+        return any(e.type == S.EVENT_ABANDON for e in self.events)
+
+    @property
+    def T_base_camera(self) -> FloatArray | None:  # noqa: N802 - project pose naming
+        return self.extrinsic.T[0] if len(self.extrinsic) else None
+
+    @property
+    def T_headset_anchor(self) -> FloatArray | None:  # noqa: N802 - project pose naming
+        return self.anchor.T[-1] if len(self.anchor) else None
+
+    def close(self) -> None:
+        self.images.close()
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Decoding and checking
+# ---------------------------------------------------------------------------------------------
+class _MsgError(Exception):
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+        self.message = message
+
+
+def _json(payload: memoryview) -> Any:
+    try:
+        obj = json.loads(bytes(payload).decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise _MsgError(issues.INVALID_MESSAGE, f"not JSON ({exc})") from None
+    if not isinstance(obj, dict):
+        raise _MsgError(issues.INVALID_MESSAGE, "JSON payload is not an object")
+    return obj
+
+
+def _json_numbers(obj: dict[str, Any], key: str, n: int) -> list[float]:
+    values = obj.get(key)
+    if (
+        not isinstance(values, list)
+        or len(values) != n
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    ):
+        raise _MsgError(issues.INVALID_MESSAGE, f"'{key}' must be a list of {n} numbers")
+    return [float(v) for v in values]
+
+
+def _json_keys(obj: dict[str, Any], keys: tuple[str, ...]) -> None:
+    if set(obj) != set(keys):
+        raise _MsgError(issues.INVALID_MESSAGE, f"JSON keys {sorted(obj)} are not {sorted(keys)}")
+
+
+def _proto(schema_name: str, payload: memoryview) -> Any:
+    try:
+        return codec.decode_proto(schema_name, bytes(payload))
+    except Exception as exc:  # protobuf raises DecodeError or RuntimeError (upb)
+        raise _MsgError(issues.INVALID_MESSAGE, f"protobuf does not parse as {schema_name} ({exc})") from None
+
+
+def _frame(msg_frame: str, expected: str, what: str = "frame_id") -> None:
+    if msg_frame != expected:
+        raise _MsgError(issues.INVALID_MESSAGE, f"{what} is {msg_frame!r}, expected {expected!r}")
+
+
+def _stamp(msg: Any, log_time: int) -> None:
+    stamp = codec.stamp_ns(msg.timestamp)
+    if stamp != log_time:
+        raise _MsgError(
+            issues.TIMESTAMP_MISMATCH, f"payload timestamp {stamp} ns differs from log_time {log_time} ns"
+        )
+
+
+class _Collector:
+    """Receives messages from the scanner, decodes and checks them, and keeps the values."""
+
+    def __init__(self) -> None:
+        self.t: dict[str, list[int]] = {}
+        self.values: dict[str, list[Any]] = {}
+        self.image_refs: list[mcapscan.MessageRef] = []
+        self._channel_ok: dict[int, bool] = {}
+        self._topic_channel: dict[str, int] = {}
+        self._issues: dict[tuple[str, str], list[Any]] = {}
+        self._schemas: dict[int, mcapscan.SchemaRec] = {}
+        self.decoders: dict[str, Callable[[memoryview, int], Any]] = {
+            S.TOPIC_IMAGE: self._image,
+            S.TOPIC_CALIBRATION: self._calibration,
+            S.TOPIC_EVENTS: self._event,
+            S.TOPIC_HEAD_POSE: lambda p, t: self._pose(p, t, S.FRAME_VR_WORLD),
+            S.TOPIC_FRANKA_EE: lambda p, t: self._pose(p, t, S.FRAME_ROBOT_BASE),
+            S.TOPIC_ANCHOR: lambda p, t: self._pose(p, t, S.FRAME_HEADSET),
+            S.TOPIC_FRANKA_JOINTS: self._franka_joints,
+            S.TOPIC_INSPIRE: self._inspire,
+            S.TOPIC_ACTION: self._action,
+            S.TOPIC_TF_STATIC: self._transform,
+        }
+        for side in S.HAND_SIDES:
+            self.decoders[S.hand_joints_topic(side)] = self._hand_joints
+            self.decoders[S.hand_confidence_topic(side)] = self._hand_confidence
+
+    # -- issues -------------------------------------------------------------------------------------
+    def problem(self, code: str, topic: str, message: str) -> None:
+        entry = self._issues.get((code, topic))
+        if entry is None:
+            self._issues[(code, topic)] = [message, 1]
+        else:
+            entry[1] += 1
+
+    def issues(self) -> list[Issue]:
+        out = []
+        for (code, topic), (message, count) in self._issues.items():
+            more = f" (and {count - 1} more)" if count > 1 else ""
+            out.append(Issue(code, f"{message}{more}", topic))
+        return out
+
+    # -- scanner sink --------------------------------------------------------------------------------
+    def bind(self, scan_schemas: dict[int, mcapscan.SchemaRec]) -> None:
+        self._schemas = scan_schemas
+
+    def _check_channel(self, channel: mcapscan.ChannelRec) -> bool:
+        ok = self._channel_ok.get(channel.id)
+        if ok is not None:
+            return ok
+        spec = S.TOPICS_BY_NAME.get(channel.topic)
+        ok = spec is not None
+        if spec is not None:
+            schema = self._schemas.get(channel.schema_id)
+            got = (
+                channel.message_encoding,
+                schema.name if schema else "",
+                schema.encoding if schema else "",
+            )
+            want = (spec.message_encoding, spec.schema_name, spec.schema_encoding)
+            if got != want:
+                self.problem(
+                    issues.WRONG_SCHEMA,
+                    channel.topic,
+                    f"{channel.topic}: schema {got[1]!r} ({got[2]}, messages {got[0]}), "
+                    f"expected {want[1]!r} ({want[2]}, messages {want[0]})",
+                )
+                ok = False
+            elif self._topic_channel.setdefault(channel.topic, channel.id) != channel.id:
+                self.problem(issues.INVALID_MESSAGE, channel.topic, f"{channel.topic}: topic on two channels")
+                ok = False
+        self._channel_ok[channel.id] = ok
+        return ok
+
+    def sink(
+        self,
+        channel: mcapscan.ChannelRec,
+        log_time: int,
+        publish_time: int,
+        sequence: int,
+        payload: memoryview,
+        ref: mcapscan.MessageRef,
+    ) -> None:
+        if not self._check_channel(channel):
+            return
+        topic = channel.topic
+        index = len(self.t.get(topic, ()))
+        try:
+            if publish_time != log_time:
+                raise _MsgError(
+                    issues.TIMESTAMP_MISMATCH, f"publish_time {publish_time} ns != log_time {log_time} ns"
+                )
+            value = self.decoders[topic](payload, log_time)
+        except _MsgError as bad:
+            self.problem(bad.code, topic, f"{topic} message {index}: {bad.message}")
+            return
+        except Exception as exc:  # a decoder bug must not turn a bad file into a crash
+            self.problem(
+                issues.INVALID_MESSAGE, topic, f"{topic} message {index}: {type(exc).__name__}: {exc}"
+            )
+            return
+        self.t.setdefault(topic, []).append(log_time)
+        self.values.setdefault(topic, []).append(value)
+        if topic == S.TOPIC_IMAGE:
+            self.image_refs.append(ref)
+
+    # -- decoders ------------------------------------------------------------------------------------
+    def _image(self, payload: memoryview, t: int) -> None:
+        msg = _proto(S.SCHEMA_COMPRESSED_IMAGE, payload)
+        _stamp(msg, t)
+        _frame(msg.frame_id, S.FRAME_CAMERA)
+        if msg.format != S.IMAGE_FORMAT:
+            raise _MsgError(issues.INVALID_MESSAGE, f"image format {msg.format!r}, not {S.IMAGE_FORMAT!r}")
+        if not msg.data:
+            raise _MsgError(issues.EMPTY_IMAGE_STREAM, "image has no data")
+        if msg.data[:2] != b"\xff\xd8":
+            raise _MsgError(issues.INVALID_MESSAGE, "image data is not JPEG (no FF D8 marker)")
+        return None
+
+    def _calibration(self, payload: memoryview, t: int) -> CameraCalibration:
+        msg = _proto(S.SCHEMA_CAMERA_CALIBRATION, payload)
+        _stamp(msg, t)
+        _frame(msg.frame_id, S.FRAME_CAMERA)
+        sizes = {v: k for k, v in S.DISTORTION_MODELS.items()}
+        if msg.distortion_model not in sizes:
+            raise _MsgError(issues.INVALID_MESSAGE, f"unsupported distortion_model {msg.distortion_model!r}")
+        if (
+            len(msg.D) != sizes[msg.distortion_model]
+            or len(msg.K) != 9
+            or len(msg.R) != 9
+            or len(msg.P) != 12
+        ):
+            raise _MsgError(issues.INVALID_MESSAGE, "calibration D/K/R/P have the wrong number of values")
+        if msg.width <= 0 or msg.height <= 0:
+            raise _MsgError(issues.INVALID_MESSAGE, f"calibration size {msg.width}x{msg.height} not positive")
+        K = np.array(msg.K, dtype=np.float64).reshape(3, 3)
+        D = np.array(msg.D, dtype=np.float64)
+        if not (np.all(np.isfinite(K)) and np.all(np.isfinite(D))):
+            raise _MsgError(issues.NON_FINITE, "calibration K or D is NaN or infinite")
+        R = np.array(msg.R, dtype=np.float64).reshape(3, 3)
+        P = np.array(msg.P, dtype=np.float64).reshape(3, 4)
+        return CameraCalibration(t, K, D, int(msg.width), int(msg.height), msg.distortion_model, R, P)
+
+    def _event(self, payload: memoryview, t: int) -> Event:
+        obj = _json(payload)
+        _json_keys(obj, ("type", "detail"))
+        if not isinstance(obj["type"], str) or not obj["type"] or not isinstance(obj["detail"], str):
+            raise _MsgError(issues.INVALID_MESSAGE, "event type must be a non-empty string, detail a string")
+        return Event(t, obj["type"], obj["detail"])
+
+    def _pose(self, payload: memoryview, t: int, frame: str) -> tuple[list[float], list[float]]:
+        msg = _proto(S.SCHEMA_POSE_IN_FRAME, payload)
+        _stamp(msg, t)
+        _frame(msg.frame_id, frame)
+        return codec.pose_arrays(msg.pose)
+
+    def _transform(self, payload: memoryview, t: int) -> tuple[list[float], list[float]]:
+        msg = _proto(S.SCHEMA_FRAME_TRANSFORM, payload)
+        _stamp(msg, t)
+        _frame(msg.parent_frame_id, S.FRAME_ROBOT_BASE, "parent_frame_id")
+        _frame(msg.child_frame_id, S.FRAME_CAMERA, "child_frame_id")
+        tr, rot = msg.translation, msg.rotation
+        return [tr.x, tr.y, tr.z], [rot.x, rot.y, rot.z, rot.w]
+
+    def _hand_joints(self, payload: memoryview, t: int) -> tuple[list[list[float]], list[list[float]]]:
+        msg = _proto(S.SCHEMA_POSES_IN_FRAME, payload)
+        _stamp(msg, t)
+        _frame(msg.frame_id, S.FRAME_VR_WORLD)
+        if len(msg.poses) != S.NUM_HAND_JOINTS:
+            raise _MsgError(issues.INVALID_MESSAGE, f"{len(msg.poses)} joint poses, not {S.NUM_HAND_JOINTS}")
+        pairs = [codec.pose_arrays(p) for p in msg.poses]
+        return [p for p, _ in pairs], [q for _, q in pairs]
+
+    def _hand_confidence(self, payload: memoryview, t: int) -> tuple[float, bool]:
+        obj = _json(payload)
+        _json_keys(obj, ("confidence", "tracked"))
+        conf, tracked = obj["confidence"], obj["tracked"]
+        if not isinstance(tracked, bool) or isinstance(conf, bool) or not isinstance(conf, int | float):
+            raise _MsgError(issues.INVALID_MESSAGE, "confidence must be a number and tracked a bool")
+        if not math.isfinite(conf):
+            raise _MsgError(issues.NON_FINITE, "confidence is NaN or infinite")
+        if not 0.0 <= conf <= 1.0:
+            raise _MsgError(issues.INVALID_MESSAGE, f"confidence {conf} is outside [0, 1]")
+        return float(conf), tracked
+
+    def _franka_joints(self, payload: memoryview, t: int) -> tuple[list[float], list[float]]:
+        obj = _json(payload)
+        _json_keys(obj, ("position", "velocity"))
+        n = S.NUM_FRANKA_JOINTS
+        return _json_numbers(obj, "position", n), _json_numbers(obj, "velocity", n)
+
+    def _inspire(self, payload: memoryview, t: int) -> list[float]:
+        obj = _json(payload)
+        _json_keys(obj, ("position",))
+        return _json_numbers(obj, "position", S.NUM_INSPIRE_JOINTS)
+
+    def _action(self, payload: memoryview, t: int) -> tuple[list[float], list[float], list[float]]:
+        obj = _json(payload)
+        _json_keys(obj, ("ee_position", "ee_orientation_xyzw", "hand_position"))
+        return (
+            _json_numbers(obj, "ee_position", 3),
+            _json_numbers(obj, "ee_orientation_xyzw", 4),
+            _json_numbers(obj, "hand_position", S.NUM_INSPIRE_JOINTS),
+        )
+
+
+# ---------------------------------------------------------------------------------------------
+# Assembly
+# ---------------------------------------------------------------------------------------------
+def _times(col: _Collector, topic: str) -> IntArray:
+    return np.asarray(col.t.get(topic, []), dtype=np.int64)
+
+
+def _arr(rows: list[Any], shape: tuple[int, ...]) -> FloatArray:
+    if not rows:
+        return np.zeros((0, *shape))
+    return np.asarray(rows, dtype=np.float64).reshape(len(rows), *shape)
+
+
+def _check_values(
+    col: _Collector, topic: str, what: str, values: FloatArray, quats: FloatArray | None = None
+) -> None:
+    if len(values) == 0:
+        return
+    rows = ~np.all(np.isfinite(values.reshape(len(values), -1)), axis=1)
+    if quats is not None:
+        rows |= ~np.all(np.isfinite(quats.reshape(len(quats), -1)), axis=1)
+    if rows.any():
+        first = int(np.argmax(rows))
+        col.problem(
+            issues.NON_FINITE,
+            topic,
+            f"{topic}: {what} of message {first} is NaN or infinite ({int(rows.sum())} messages)",
+        )
+    if quats is not None:
+        with np.errstate(invalid="ignore"):
+            norms = np.linalg.norm(quats, axis=-1)
+        bad = np.isfinite(norms) & (np.abs(norms - 1.0) > _QUAT_NORM_TOL)
+        if bad.any():
+            bad_rows = bad.reshape(len(quats), -1).any(axis=1)
+            first = int(np.argmax(bad_rows))
+            col.problem(
+                issues.INVALID_MESSAGE, topic, f"{topic}: quaternion of message {first} is not unit norm"
+            )
+
+
+def _pose_stream(col: _Collector, topic: str, frame: str, child: str = "") -> PoseStream:
+    rows = col.values.get(topic, [])
+    position = _arr([r[0] for r in rows], (3,))
+    quat = _arr([r[1] for r in rows], (4,))
+    _check_values(col, topic, "pose", position, quat)
+    return PoseStream(topic, frame, _times(col, topic), position, quat, quat_to_matrix(position, quat), child)
+
+
+def _hand_stream(col: _Collector, side: str) -> HandStream | None:
+    jt, ct = S.hand_joints_topic(side), S.hand_confidence_topic(side)
+    if not col.t.get(jt) and not col.t.get(ct):
+        return None
+    joints = dict(zip(col.t.get(jt, []), col.values.get(jt, []), strict=True))
+    t_conf = _times(col, ct)
+    if set(joints) != set(col.t.get(ct, [])):
+        col.problem(
+            issues.STREAM_MISMATCH,
+            jt,
+            f"{jt} ({len(joints)} messages) and {ct} ({len(t_conf)}) do not have the same timestamps",
+        )
+    n = S.NUM_HAND_JOINTS
+    last = (np.zeros((n, 3)).tolist(), np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)).tolist())
+    positions, orientations, confidence, tracked = [], [], [], []
+    # The confidence topic defines the samples; a sample without joints is reported untracked.
+    for t, (conf, trk) in zip(t_conf.tolist(), col.values.get(ct, []), strict=True):
+        got = joints.get(t)
+        if got is not None:
+            last = got
+        positions.append(last[0])
+        orientations.append(last[1])
+        confidence.append(conf)
+        tracked.append(bool(trk and got is not None))
+    pos, quat = _arr(positions, (n, 3)), _arr(orientations, (n, 4))
+    all_pos = _arr([v[0] for v in joints.values()], (n, 3))
+    all_quat = _arr([v[1] for v in joints.values()], (n, 4))
+    _check_values(col, jt, "joint pose", all_pos, all_quat)
+    return HandStream(
+        side,
+        t_conf,
+        pos,
+        quat,
+        np.asarray(confidence, dtype=np.float64).reshape(-1),
+        np.asarray(tracked, dtype=bool).reshape(-1),
+    )
+
+
+def _franka_stream(col: _Collector) -> FrankaStream:
+    jt, et = S.TOPIC_FRANKA_JOINTS, S.TOPIC_FRANKA_EE
+    ee_full = _pose_stream(col, et, S.FRAME_ROBOT_BASE)
+    t_j = _times(col, jt)
+    rows = col.values.get(jt, [])
+    q, dq = _arr([r[0] for r in rows], (7,)), _arr([r[1] for r in rows], (7,))
+    _check_values(col, jt, "joint state", np.concatenate([q, dq], axis=1))
+    if not np.array_equal(t_j, ee_full.t_ns):
+        if len(t_j) or len(ee_full):
+            col.problem(issues.STREAM_MISMATCH, jt, f"{jt} and {et} do not have the same timestamps")
+        # Keep the instants both topics have (the writer always writes both).
+        common = np.intersect1d(t_j, ee_full.t_ns)
+        keep_j = np.isin(t_j, common)
+        keep_e = np.isin(ee_full.t_ns, common)
+        q, dq, t_j = q[keep_j], dq[keep_j], t_j[keep_j]
+        ee_full = PoseStream(
+            et,
+            S.FRAME_ROBOT_BASE,
+            ee_full.t_ns[keep_e],
+            ee_full.position[keep_e],
+            ee_full.orientation_xyzw[keep_e],
+            ee_full.T[keep_e],
+        )
+    return FrankaStream(t_j, q, dq, ee_full)
+
+
+def _assemble(path: Path, scan: mcapscan.ScanResult, col: _Collector) -> tuple[Session | None, list[Issue]]:
+    found: list[Issue] = [Issue(i.code, i.message) for i in scan.issues]
+    # -- metadata
+    session_records = [rec for name, rec in scan.metadata if name == S.METADATA_SESSION]
+    board_records = [rec for name, rec in scan.metadata if name == S.METADATA_BOARD]
+    meta: SessionMeta | None = None
+    if not session_records:
+        found.append(Issue(issues.MISSING_METADATA, "no 'session' metadata record"))
+    else:
+        record = session_records[0]
+        version = record.get(S.KEY_FORMAT_VERSION)
+        if len(session_records) > 1:
+            found.append(Issue(issues.INVALID_METADATA, f"{len(session_records)} 'session' metadata records"))
+        if version != S.FORMAT_VERSION:
+            shown = "missing" if version is None else repr(version)
+            found.append(
+                Issue(
+                    issues.UNKNOWN_FORMAT_VERSION,
+                    f"format_version {shown}; this code reads {S.FORMAT_VERSION!r}",
+                )
+            )
+        meta = SessionMeta.from_record(record)
+        missing = [k for k in S.SESSION_STANDARD_KEYS if k not in record]
+        if missing:
+            found.append(
+                Issue(issues.INVALID_METADATA, f"session metadata lacks key(s) {', '.join(missing)}")
+            )
+        found.extend(Issue(issues.INVALID_METADATA, p) for p in meta.problems())
+    board: ChArUcoBoard | None = None
+    if board_records:
+        try:
+            board = ChArUcoBoard.from_record(board_records[0])
+            found.extend(Issue(issues.INVALID_METADATA, f"charuco_board: {p}") for p in board.problems())
+        except ValueError as exc:
+            found.append(Issue(issues.INVALID_METADATA, str(exc)))
+    kind = meta.session_kind if meta is not None and meta.session_kind in S.SESSION_KINDS else None
+    if kind == S.SessionKind.CALIBRATION.value and not board_records:
+        found.append(Issue(issues.MISSING_METADATA, "calibration session without a 'charuco_board' record"))
+
+    # -- streams
+    head = _pose_stream(col, S.TOPIC_HEAD_POSE, S.FRAME_VR_WORLD, S.FRAME_HEADSET)
+    anchor = _pose_stream(col, S.TOPIC_ANCHOR, S.FRAME_HEADSET, "anchor")
+    extrinsic = _pose_stream(col, S.TOPIC_TF_STATIC, S.FRAME_ROBOT_BASE, S.FRAME_CAMERA)
+    hands = {side: h for side in S.HAND_SIDES if (h := _hand_stream(col, side)) is not None}
+    franka = _franka_stream(col)
+    inspire_rows = col.values.get(S.TOPIC_INSPIRE, [])
+    inspire = JointStream(S.TOPIC_INSPIRE, _times(col, S.TOPIC_INSPIRE), _arr(inspire_rows, (6,)))
+    _check_values(col, S.TOPIC_INSPIRE, "joint angles", inspire.position)
+    action_rows = col.values.get(S.TOPIC_ACTION, [])
+    a_pos, a_quat = _arr([r[0] for r in action_rows], (3,)), _arr([r[1] for r in action_rows], (4,))
+    a_hand = _arr([r[2] for r in action_rows], (6,))
+    _check_values(col, S.TOPIC_ACTION, "commanded pose", a_pos, a_quat)
+    _check_values(col, S.TOPIC_ACTION, "commanded hand joints", a_hand)
+    action = ActionStream(_times(col, S.TOPIC_ACTION), a_pos, a_quat, quat_to_matrix(a_pos, a_quat), a_hand)
+    calibrations = tuple(col.values.get(S.TOPIC_CALIBRATION, []))
+    events = tuple(col.values.get(S.TOPIC_EVENTS, []))
+    images = ImageStream(path, _times(col, S.TOPIC_IMAGE), col.image_refs)
+
+    # -- per-channel timestamp order
+    for topic, times in col.t.items():
+        diffs = np.diff(np.asarray(times, dtype=np.int64))
+        if np.any(diffs <= 0):
+            first = int(np.argmax(diffs <= 0)) + 1
+            col.problem(
+                issues.NON_MONOTONIC,
+                topic,
+                f"{topic}: timestamp of message {first} ({times[first]} ns) is not after the previous one "
+                f"({times[first - 1]} ns)",
+            )
+
+    # -- required channels for the kind
+    if kind is not None:
+        for spec in S.TOPICS:
+            if kind in spec.required_for and not col.t.get(spec.topic):
+                if spec.topic == S.TOPIC_IMAGE:
+                    col.problem(issues.EMPTY_IMAGE_STREAM, spec.topic, f"no {spec.topic} messages")
+                else:
+                    col.problem(
+                        issues.MISSING_CHANNEL, spec.topic, f"{kind} session has no {spec.topic} messages"
+                    )
+        if kind == S.SessionKind.HUMAN.value:
+            if not hands:
+                col.problem(
+                    issues.MISSING_CHANNEL, "/hand", "human session has no hand topics (left or right)"
+                )
+            for side in hands:
+                for topic in (S.hand_joints_topic(side), S.hand_confidence_topic(side)):
+                    if not col.t.get(topic):
+                        col.problem(issues.MISSING_CHANNEL, topic, f"human session has no {topic} messages")
+    if any(e.type == S.EVENT_ABANDON for e in events):
+        detail = next(e.detail for e in events if e.type == S.EVENT_ABANDON)
+        col.problem(
+            issues.ABANDONED, S.TOPIC_EVENTS, f"session was abandoned{f': {detail}' if detail else ''}"
+        )
+
+    found.extend(col.issues())
+    order = {code: i for i, code in enumerate(issues.CODES)}
+    found.sort(key=lambda issue: order.get(issue.code, len(order)))
+    if meta is None:
+        return None, found
+    counts = {ch.topic: 0 for ch in scan.channels.values()}
+    for cid, count in scan.channel_counts.items():
+        if cid in scan.channels:
+            counts[scan.channels[cid].topic] += count
+    stats = {
+        "file_bytes": scan.file_size,
+        "messages_recovered": scan.messages_recovered,
+        "bytes_unreadable": scan.bytes_unreadable,
+        "chunks": scan.chunks,
+        "corrupt_chunks": scan.corrupt_chunks,
+    }
+    session = Session(
+        path=path,
+        meta=meta,
+        board=board,
+        images=images,
+        calibration=calibrations[0] if calibrations else None,
+        calibrations=calibrations,
+        events=events,
+        head_pose=head,
+        hands=hands,
+        franka=franka,
+        inspire=inspire,
+        action=action,
+        extrinsic=extrinsic,
+        anchor=anchor,
+        topic_counts=dict(sorted(counts.items())),
+        issues=tuple(found),
+        stats=stats,
+    )
+    return session, found
+
+
+def load(path: str | Path) -> tuple[Session | None, list[Issue], mcapscan.ScanResult]:
+    """Read and check ``path``; never raises for file content. Returns (session or None, issues
+    sorted most-basic first, raw scan result)."""
+    path = Path(path)
+    col = _Collector()
+    scanner = mcapscan.Scanner(path, col.sink)
+    col.bind(scanner.result.schemas)
+    scan = scanner.scan()
+    if any(i.code in (issues.IO_ERROR, issues.NOT_MCAP) for i in scan.issues):
+        return None, [Issue(i.code, i.message) for i in scan.issues], scan
+    session, found = _assemble(path, scan, col)
+    return session, found, scan
+
+
+def read_session(path: str | Path, *, strict: bool = True) -> Session:
+    """Read one session file.
+
+    strict (default): raise :class:`SessionError` (code and one-line reason) unless the file is a
+    valid session. ``strict=False``: return what can be recovered, problems in ``Session.issues``;
+    raise only if the file is unreadable, not MCAP, lacks session metadata or has an unknown
+    format version.
+    """
+    path = Path(path)
+    session, found, _scan = load(path)
+    session_id = session.meta.session_id if session is not None else None
+    if strict and found:
+        first = found[0]
+        raise SessionError(path, first.message, code=first.code, session_id=session_id or None)
+    fatal = [i for i in found if i.code not in issues.RECOVERABLE]
+    if session is None or fatal:
+        first = fatal[0] if fatal else found[0]
+        raise SessionError(path, first.message, code=first.code, session_id=session_id or None)
+    return session
