@@ -52,7 +52,8 @@ FRAMES: Final = {
     FRAME_HEADSET: "The headset's own frame, moving with the head; the ZED is rigidly mounted on it.",
     FRAME_CAMERA: "ZED left camera optical frame, OpenCV convention: x right, y down, z forward.",
     FRAME_ROBOT_BASE: "Franka Panda base frame (link0), z up.",
-    FRAME_BOARD: "ChArUco board frame as OpenCV defines it: origin at the board corner, z out of the board.",
+    FRAME_BOARD: "ChArUco board frame as OpenCV defines it: origin at a board corner, x right and y down "
+    "the printed image, z into the board.",
 }
 
 # ---------------------------------------------------------------------------------------------

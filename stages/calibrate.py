@@ -1,0 +1,57 @@
+"""Stage ``calibrate`` (per calibration session): MCAP -> calibration JSON with vr_to_camera.
+
+Params section ``calibrate`` maps onto :class:`motiontrans.calibration.CalibrationConfig`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from motiontrans.calibration import CalibrationConfig, CalibrationResult, calibrate, write_calibration
+from motiontrans.errors import MotionTransError
+from stages.common import PARAMS_OPTION, fail, stage_config
+
+PARAMS_SECTION = "calibrate"
+
+
+def run_calibrate(
+    session_path: Path | str, out_path: Path | str, config: CalibrationConfig | None = None
+) -> CalibrationResult:
+    """Calibrate one session and write the result atomically to ``out_path``."""
+    result = calibrate(session_path, config or CalibrationConfig())
+    write_calibration(out_path, result)
+    return result
+
+
+def summary_line(result: CalibrationResult) -> str:
+    verdict = "passed" if result.passed else "FAILED (" + "; ".join(result.failures) + ")"
+    return (
+        f"{result.session_id}: {verdict}; {result.frames_used}/{result.frames_total} frames, "
+        f"reprojection {result.reprojection_error_px:.3f} px, spread {result.spread_mm:.2f} mm "
+        f"/ {result.spread_deg:.3f} deg"
+    )
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("calibrate")
+    def calibrate_command(
+        session: Path = typer.Argument(..., help="Calibration session (.mcap)."),
+        out: Path = typer.Option(..., "--out", help="Calibration JSON to write."),
+        params: Path | None = PARAMS_OPTION,
+        strict: bool = typer.Option(False, "--strict", help="Exit 1 when the result misses its limits."),
+    ) -> None:
+        """VR headset -> camera calibration (ChArUco + anchor): writes vr_to_camera and its quality.
+
+        Exit 0 with a written result (``passed`` true or false), 1 with ``--strict`` when the
+        result misses its limits, 2 (one line on stderr, nothing written) when the session cannot
+        be calibrated or the params are wrong.
+        """
+        try:
+            result = run_calibrate(session, out, stage_config(CalibrationConfig, params, PARAMS_SECTION))
+        except MotionTransError as exc:
+            raise fail(exc) from exc
+        typer.echo(f"{summary_line(result)} -> {out}")
+        if strict and not result.passed:
+            raise typer.Exit(code=1)
