@@ -1,0 +1,129 @@
+"""Configuration of the retarget stage (params section ``retarget``), as frozen dataclasses.
+
+Defaults follow the public MotionTrans setup (REFERENCE 2): vector retargeting of the 5 hand-base ->
+fingertip vectors, scaling 1.1, Huber delta 0.02 m, regularisation 4e-3 towards the previous frame
+(dex-retargeting's ``normal_delta``), low-pass alpha 0.1 - with the filter and the warm start
+**reset at every episode** (the public code never reset them, a bug this project avoids).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from motiontrans.geometry import FloatArray
+from motiontrans.sim.scenes import ROBOT_BASE_POS, WORKSPACE_CENTER
+
+
+@dataclass(frozen=True)
+class DexPilotConfig:
+    """DexPilot-style fingertip-pair terms (dex-retargeting's defaults)."""
+
+    project_dist: float = 0.03  # a thumb-finger pair closer than this (human) starts a pinch
+    escape_dist: float = 0.05  # ... and one farther than this ends it (hysteresis)
+    eta1: float = 1e-4  # projected thumb-finger distance (m)
+    eta2: float = 0.03  # projected finger-finger distance (m)
+    thumb_pair_weight: float = 200.0  # weight of a projected thumb-finger pair
+    finger_pair_weight: float = 400.0  # weight of a projected finger-finger pair
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.project_dist <= self.escape_dist:
+            raise ValueError("dexpilot: need 0 < project_dist <= escape_dist")
+
+
+@dataclass(frozen=True)
+class MethodConfig:
+    """Which retargeting method (``motiontrans.retarget.methods.METHODS``) and its objective."""
+
+    name: str = "vector"  # vector | dexpilot | position
+    scaling: float = 1.1  # human -> robot size factor on every target vector/position
+    huber_delta: float = 0.02  # m; SmoothL1 beta of each vector's distance
+    regularization: float = 4e-3  # weight of ||q - q_previous||^2
+    low_pass_alpha: float = 0.1  # y += alpha (x - y), 1 = no filter; reset per episode
+    dexpilot: DexPilotConfig = field(default_factory=DexPilotConfig)
+
+    def __post_init__(self) -> None:
+        if self.scaling <= 0 or self.huber_delta <= 0 or self.regularization < 0:
+            raise ValueError("method: scaling and huber_delta must be > 0, regularization >= 0")
+        if not 0.0 < self.low_pass_alpha <= 1.0:
+            raise ValueError("method: low_pass_alpha must be in (0, 1]")
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """The batched Gauss-Newton solver (see ``motiontrans.retarget.solver``)."""
+
+    # "parallel": all frames at once (Jacobi sweeps, then Newton on the whole trajectory);
+    # "sequential": frame after frame, warm-started (the reference; slow, same result).
+    schedule: Literal["parallel", "sequential"] = "parallel"
+    tolerance: float = 1e-8  # rad: converged when no frame's Gauss-Newton step is larger
+    newton_switch: float = 0.3  # rad: Jacobi sweeps until every step is below this, then Newton
+    max_sweeps: int = 60  # Jacobi sweeps at most
+    max_newton: int = 12  # trajectory-Newton steps at most
+    max_iterations: int = 100  # per frame, sequential schedule
+    line_search: int = 8  # step halvings at most (Jacobi and sequential)
+    initial: Literal["mid", "open"] = "mid"  # warm start of the first frame (dex-retargeting: mid)
+
+    def __post_init__(self) -> None:
+        if self.tolerance <= 0 or self.newton_switch < self.tolerance:
+            raise ValueError("solver: need 0 < tolerance <= newton_switch")
+
+
+# Nominal camera placement in the robot base frame for human sessions (their real one is unknown):
+# the robot's egocentric camera sits where a seated user's eyes are in the simulated collection
+# worlds (motiontrans.sim.scenes: user at -x looking along +x at the workspace centre, Franka base at
+# ROBOT_BASE_POS on the table): 0.43 m above the table, 0.4 m behind the workspace centre.
+NOMINAL_CAMERA_EYE_WORLD: tuple[float, float, float] = (WORKSPACE_CENTER[0] - 0.4, 0.0, 0.43)
+
+
+def _to_base(p: tuple[float, float, float]) -> tuple[float, float, float]:
+    return (p[0] - ROBOT_BASE_POS[0], p[1] - ROBOT_BASE_POS[1], p[2] - ROBOT_BASE_POS[2])
+
+
+@dataclass(frozen=True)
+class ReachabilityConfig:
+    """Franka IK (``FrankaKinematics.ik``, damped least squares) on every retargeted wrist pose."""
+
+    enabled: bool = True
+    # Human sessions: nominal camera pose in the robot base frame, looking from ``camera_eye`` at
+    # ``camera_target`` (OpenCV optical axes, world z up, no roll). Robot sessions use their own
+    # recorded extrinsic and are reachable by construction.
+    camera_eye: tuple[float, float, float] = _to_base(NOMINAL_CAMERA_EYE_WORLD)
+    camera_target: tuple[float, float, float] = _to_base(WORKSPACE_CENTER)
+    position_tolerance: float = 2e-3  # m
+    rotation_tolerance: float = math.radians(2.0)  # rad
+    max_iterations: int = 60  # per attempt
+    restarts: int = 2  # random restarts when the warm start fails (deterministic seeds)
+
+    def T_base_camera(self) -> FloatArray:  # noqa: N802 (the project's T_a_b naming)
+        return look_at_base_camera(self.camera_eye, self.camera_target)
+
+
+def look_at_base_camera(eye: tuple[float, float, float], target: tuple[float, float, float]) -> FloatArray:
+    """T_base_camera (OpenCV optical: x right, y down, z forward) looking from eye at target, z up."""
+    e, t = np.asarray(eye, dtype=np.float64), np.asarray(target, dtype=np.float64)
+    z = t - e
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.array([0.0, 0.0, 1.0]))
+    if np.linalg.norm(x) < 1e-9:
+        raise ValueError("nominal camera looks straight up or down; give a tilted target")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([x, y, z], axis=1)
+    T[:3, 3] = e
+    return T
+
+
+@dataclass(frozen=True)
+class RetargetConfig:
+    """Params section ``retarget``."""
+
+    method: MethodConfig = field(default_factory=MethodConfig)
+    solver: SolverConfig = field(default_factory=SolverConfig)
+    reachability: ReachabilityConfig = field(default_factory=ReachabilityConfig)
+    # Human sessions whose calibration did not pass its quality limits are rejected unless allowed.
+    allow_failed_calibration: bool = False

@@ -1,0 +1,257 @@
+"""Stage ``retarget`` over a small synthetic ingest output (own factory; the real ingest stage is
+written elsewhere): human, robot and dropped sessions, atomic deterministic outputs, the CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from scipy.spatial.transform import Rotation
+from typer.testing import CliRunner
+
+from motiontrans.geometry import invert, pose_matrix
+from motiontrans.human.hand import hand_forward, interpolate_angles, preset
+from motiontrans.human.keypoints import stabilised_wrist_frame
+from motiontrans.interim import HUMAN_FRAMES_SCHEMA, ROBOT_FRAMES_SCHEMA, TRAJECTORY_SCHEMA
+from motiontrans.retarget.config import ReachabilityConfig, RetargetConfig
+from motiontrans.robots import params as P
+from motiontrans.robots.kinematics import FrankaKinematics
+from motiontrans.sim.headset import nominal_mount
+from stages.retarget import run_retarget
+
+N_HUMAN, N_ROBOT = 24, 16
+FAST = RetargetConfig(reachability=ReachabilityConfig(restarts=0, max_iterations=40))
+
+
+def _facts(sid: str, kind: str, n: int, status: str = "ok", **extra) -> dict:
+    return {
+        "interim_format_version": 1,
+        "session_id": sid,
+        "session_kind": kind,
+        "task_name": "pick",
+        "task_prompt": "pick it",
+        "scene": "green_table",
+        "source_file": f"{sid}.mcap",
+        "source_sha256": "0" * 64,
+        "image_width": 1280,
+        "image_height": 720,
+        "camera_fps": 30.0,
+        "camera_K": [[700.0, 0.0, 640.0], [0.0, 700.0, 360.0], [0.0, 0.0, 1.0]],
+        "n_frames": n,
+        "status": status,
+        "reason": "" if status == "ok" else "too short",
+        "counts": {},
+        "calibration_session_id": "cal01" if kind == "human" else "",
+        "T_base_camera": None,
+        **extra,
+    }
+
+
+def _lists(a: np.ndarray, schema: pa.Schema, name: str) -> pa.Array:
+    return pa.array([list(map(float, r)) for r in a.reshape(len(a), -1)], type=schema.field(name).type)
+
+
+def _timeline(n: int) -> dict:
+    return {
+        "frame_index": pa.array(np.arange(n, dtype=np.int32)),
+        "t_ns": pa.array(np.arange(n, dtype=np.int64) * 33_333_333 + 10**9),
+        "image_index": pa.array(np.arange(n, dtype=np.int32) + 2),
+    }
+
+
+def human_frames(n: int) -> tuple[pa.Table, np.ndarray, np.ndarray]:
+    """A seated user's head (VR world, y up) and a right hand closing in front of it."""
+    heads, joints, quats = [], [], []
+    for t in range(n):
+        u = 0.5 - 0.5 * math.cos(math.pi * t / (n - 1))
+        head = np.eye(4)
+        head[:3, :3] = Rotation.from_rotvec([-0.5 - 0.05 * u, 0.03 * u, 0.0]).as_matrix()
+        head[:3, 3] = (0.0, 1.2, 0.0)
+        wrist = np.eye(4)
+        wrist[:3, :3] = Rotation.from_rotvec([0.0, 0.0, -0.3]).as_matrix()  # fingers forward (-z)
+        wrist[:3, 3] = (0.08 + 0.05 * u, 0.85, -0.25 - 0.05 * u)
+        pose = hand_forward(interpolate_angles(preset("open"), preset("power_grasp"), u), wrist)
+        heads.append(head)
+        joints.append(pose.positions)
+        quats.append(pose.orientations)
+    H = np.stack(heads)
+    J = np.stack(joints)
+    head_q = Rotation.from_matrix(H[:, :3, :3]).as_quat()
+    cols = {
+        **_timeline(n),
+        "head_position": _lists(H[:, :3, 3], HUMAN_FRAMES_SCHEMA, "head_position"),
+        "head_quat_xyzw": _lists(head_q, HUMAN_FRAMES_SCHEMA, "head_quat_xyzw"),
+        "hand_positions": _lists(J, HUMAN_FRAMES_SCHEMA, "hand_positions"),
+        "hand_quats_xyzw": _lists(np.stack(quats), HUMAN_FRAMES_SCHEMA, "hand_quats_xyzw"),
+        "hand_confidence": pa.array(np.ones(n)),
+        "hand_repaired": pa.array(np.zeros(n, dtype=bool)),
+    }
+    return pa.Table.from_pydict(cols, schema=HUMAN_FRAMES_SCHEMA), pose_matrix(H[:, :3, 3], head_q), J
+
+
+def robot_frames(n: int) -> tuple[pa.Table, np.ndarray, np.ndarray]:
+    kin = FrankaKinematics()
+    q = np.array(P.PANDA_HOME_Q) + np.linspace(0.0, 0.3, n)[:, None] * np.array(
+        [1, 0.5, 0, 0.3, 0, -0.2, 0.4]
+    )
+    T = np.stack([kin.flange_pose(qq) for qq in q])
+    quat = Rotation.from_matrix(T[:, :3, :3]).as_quat()
+    hand = np.linspace(0.0, 1.0, n)[:, None] * np.array(P.HAND_JOINT_UPPER)
+    S = ROBOT_FRAMES_SCHEMA
+    cols = {
+        **_timeline(n),
+        "franka_q": _lists(q, S, "franka_q"),
+        "flange_position": _lists(T[:, :3, 3], S, "flange_position"),
+        "flange_quat_xyzw": _lists(quat, S, "flange_quat_xyzw"),
+        "hand_joints": _lists(hand, S, "hand_joints"),
+        "action_flange_position": _lists(T[:, :3, 3], S, "action_flange_position"),
+        "action_flange_quat_xyzw": _lists(quat, S, "action_flange_quat_xyzw"),
+        "action_hand_joints": _lists(hand, S, "action_hand_joints"),
+    }
+    return pa.Table.from_pydict(cols, schema=S), T, hand
+
+
+T_BASE_CAMERA = ReachabilityConfig().T_base_camera()
+VR_TO_CAMERA = invert(nominal_mount())
+
+
+@pytest.fixture(scope="module")
+def ingest(tmp_path_factory) -> dict:
+    root = tmp_path_factory.mktemp("ingest")
+    human, head, joints = human_frames(N_HUMAN)
+    robot, T_bf, hand = robot_frames(N_ROBOT)
+    for sid, table, facts in (
+        ("h1", human, _facts("h1", "human", N_HUMAN)),
+        ("r1", robot, _facts("r1", "robot", N_ROBOT, T_base_camera=T_BASE_CAMERA.tolist())),
+        ("h2_dropped", None, _facts("h2_dropped", "human", 0, status="dropped")),
+    ):
+        (root / sid).mkdir()
+        if table is not None:
+            pq.write_table(table, root / sid / "frames.parquet")
+        (root / sid / "facts.json").write_text(json.dumps(facts))
+    cal = root.parent / "cal01.json"
+    cal.write_text(json.dumps({"format": "motiontrans.calibration", "session_id": "cal01", "passed": True,
+                               "vr_to_camera": VR_TO_CAMERA.tolist()}))  # fmt: skip
+    return {"root": root, "cal": cal, "head": head, "joints": joints, "T_bf": T_bf, "hand": hand}
+
+
+@pytest.fixture(scope="module")
+def outputs(ingest, tmp_path_factory) -> tuple[Path, list]:
+    out = tmp_path_factory.mktemp("retarget")
+    return out, run_retarget(ingest["root"], ingest["cal"], out, FAST)
+
+
+def _read(path: Path) -> tuple[pa.Table, dict]:
+    return pq.read_table(path / "trajectory.parquet"), json.loads((path / "facts.json").read_text())
+
+
+def test_statuses_and_files(outputs):
+    out, outcomes = outputs
+    assert [(o.session_id, o.status) for o in outcomes] == [
+        ("h1", "ok"),
+        ("h2_dropped", "dropped"),
+        ("r1", "ok"),
+    ]
+    dropped = json.loads((out / "h2_dropped" / "facts.json").read_text())
+    assert dropped["status"] == "dropped" and dropped["reason"] == "too short" and dropped["n_frames"] == 0
+    assert not (out / "h2_dropped" / "trajectory.parquet").exists()
+    assert sorted(p.name for p in out.iterdir()) == ["h1", "h2_dropped", "r1"]  # no temp folders left
+
+
+def test_human_session(outputs, ingest):
+    table, facts = _read(outputs[0] / "h1")
+    assert table.schema.equals(TRAJECTORY_SCHEMA, check_metadata=False)
+    assert len(table) == N_HUMAN and facts["n_frames"] == N_HUMAN
+    pos = np.array(table.column("wrist_position").to_pylist())
+    quat = np.array(table.column("wrist_quat_xyzw").to_pylist())
+    q = np.array(table.column("hand_joints").to_pylist())
+    # Independent chain: camera <- headset <- VR world, stabilised wrist, mounting.
+    for t in (0, N_HUMAN - 1):
+        T_cam = VR_TO_CAMERA @ invert(ingest["head"][t]) @ stabilised_wrist_frame(ingest["joints"][t])
+        T_cam = T_cam @ P.T_STABWRIST_HANDBASE
+        np.testing.assert_allclose(pos[t], T_cam[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(Rotation.from_quat(quat[t]).as_matrix(), T_cam[:3, :3], atol=1e-9)
+    assert np.all(np.sum(quat[1:] * quat[:-1], axis=1) > 0)  # continuous quaternion signs
+    assert 0.3 < pos[0, 2] < 0.8  # the hand is in front of the camera
+    assert q[-1, :4].mean() > q[0, :4].mean() + 0.5  # the hand closes
+    residual = np.array(table.column("retarget_residual"))
+    assert residual.min() > 0 and facts["residual_m"]["mean"] == pytest.approx(residual.mean())
+    assert facts["solver"]["converged"]
+    assert facts["reachability"]["checked"] and facts["reachability"]["camera_placement"] == "nominal"
+    reachable = np.array(table.column("reachable"))
+    assert facts["unreachable_share"] == pytest.approx(1 - reachable.mean())
+    assert facts["calibration_session_id"] == "cal01"
+    assert facts["hand_joint_order"] == ["pinky", "ring", "middle", "index", "thumb_bend", "thumb_rotation"]
+
+
+def test_robot_session(outputs, ingest):
+    table, facts = _read(outputs[0] / "r1")
+    pos = np.array(table.column("wrist_position").to_pylist())
+    quat = np.array(table.column("wrist_quat_xyzw").to_pylist())
+    for t in range(N_ROBOT):
+        T = np.linalg.inv(T_BASE_CAMERA) @ ingest["T_bf"][t] @ P.T_FLANGE_HANDBASE
+        np.testing.assert_allclose(pos[t], T[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(Rotation.from_quat(quat[t]).as_matrix(), T[:3, :3], atol=1e-9)
+    np.testing.assert_allclose(np.array(table.column("hand_joints").to_pylist()), ingest["hand"], atol=0)
+    assert np.all(np.array(table.column("retarget_residual")) == 0.0)
+    assert np.all(np.array(table.column("reachable")))
+    assert facts["unreachable_share"] == 0.0
+
+
+def test_rerun_is_byte_identical(outputs, ingest, tmp_path):
+    run_retarget(ingest["root"], ingest["cal"], tmp_path, FAST)
+    for sid in ("h1", "r1", "h2_dropped"):
+        for name in ("facts.json", "trajectory.parquet"):
+            a, b = outputs[0] / sid / name, tmp_path / sid / name
+            assert a.exists() == b.exists()
+            if a.exists():
+                assert a.read_bytes() == b.read_bytes(), (sid, name)
+
+
+def test_calibration_problems_reject_human_sessions(ingest, tmp_path):
+    outcomes = run_retarget(ingest["root"], None, tmp_path / "none", FAST)
+    human = next(o for o in outcomes if o.session_id == "h1")
+    assert human.status == "rejected" and "calibration" in human.reason
+    assert next(o for o in outcomes if o.session_id == "r1").status == "ok"
+    other = tmp_path / "cal99.json"
+    other.write_text(
+        json.dumps({"session_id": "cal99", "vr_to_camera": VR_TO_CAMERA.tolist(), "passed": True})
+    )
+    outcomes = run_retarget(ingest["root"], other, tmp_path / "other", FAST)
+    assert "cal01" in next(o for o in outcomes if o.session_id == "h1").reason
+
+
+def test_cli(ingest, tmp_path):
+    from stages.cli import app
+
+    params = tmp_path / "params.yaml"
+    params.write_text("retarget:\n  method:\n    name: dexpilot\n  reachability:\n    enabled: false\n")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(
+        app,
+        [
+            "retarget",
+            str(ingest["root"]),
+            "--out",
+            str(out),
+            "--calibration",
+            str(ingest["cal"]),
+            "--params",
+            str(params),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    assert "2/3 sessions ok" in result.output
+    facts = json.loads((out / "h1" / "facts.json").read_text())
+    assert facts["config"]["method"]["name"] == "dexpilot" and not facts["reachability"]["checked"]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("retarget:\n  method:\n    nmae: vector\n")
+    result = CliRunner().invoke(
+        app, ["retarget", str(ingest["root"]), "--out", str(out), "--params", str(bad)]
+    )
+    assert result.exit_code != 0 and "nmae" in result.output
