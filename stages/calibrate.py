@@ -14,6 +14,7 @@ from motiontrans.errors import MotionTransError
 from stages.common import PARAMS_OPTION, fail, stage_config
 
 PARAMS_SECTION = "calibrate"
+CONFIG_CLASS = CalibrationConfig
 
 
 def run_calibrate(

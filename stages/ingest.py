@@ -14,6 +14,9 @@ from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config
 
 log = logging.getLogger(__name__)
 
+PARAMS_SECTION = "ingest"
+CONFIG_CLASS = IngestConfig
+
 
 def run_ingest(raw_path: Path, out_dir: Path, config: IngestConfig) -> dict[str, Any]:
     """Ingest one session; the output folder is replaced atomically. Returns the session facts."""

@@ -38,6 +38,7 @@ from motiontrans.robots.kinematics import FrankaKinematics
 from stages.common import PARAMS_OPTION, fail, stage_config
 
 PARAMS_SECTION = "retarget"
+CONFIG_CLASS = RetargetConfig
 
 __all__ = ["PARAMS_SECTION", "RetargetConfig", "SessionOutcome", "register", "run_retarget"]
 

@@ -1,0 +1,127 @@
+# The motiontrans DAG. The session list comes from sessions.yaml (written by `motiontrans index`,
+# see motiontrans/index.py): every session gets its own stages through foreach, so adding one
+# session adds stages and reruns only those plus the aggregates. Params: one section per stage in
+# params.yaml, mapped one-to-one onto the stage's frozen config dataclass.
+vars:
+  - sessions.yaml
+
+stages:
+  # The embedded default: simulated sessions (human + calibration + robot), deterministic.
+  synth:
+    cmd: motiontrans synth --params params.yaml --out data/raw/sim
+    deps:
+      - motiontrans/sim
+      - motiontrans/robots
+      - motiontrans/human
+      - motiontrans/recording
+    params:
+      - synth
+    outs:
+      - data/raw/sim
+
+  calibrate:
+    foreach: ${calibration}
+    do:
+      cmd: motiontrans calibrate ${item.file} --out data/calibration/${key}.json --params params.yaml
+      deps:
+        - ${item.file}
+        - motiontrans/calibration
+      params:
+        - calibrate
+      outs:
+        - data/calibration/${key}.json
+
+  ingest:
+    foreach: ${episodes}
+    do:
+      cmd: motiontrans ingest ${item.file} --out data/ingest/${key} --params params.yaml
+      deps:
+        - ${item.file}
+        - motiontrans/ingest
+      params:
+        - ingest
+      outs:
+        - data/ingest/${key}
+
+  retarget_human:
+    foreach: ${human}
+    do:
+      cmd: >-
+        motiontrans retarget data/ingest/${key} --calibration data/calibration/${item.calibration}.json
+        --out data/retarget/${key} --params params.yaml
+      deps:
+        - data/ingest/${key}
+        - data/calibration/${item.calibration}.json
+        - motiontrans/retarget
+        - motiontrans/robots
+      params:
+        - retarget
+      outs:
+        - data/retarget/${key}
+
+  retarget_robot:
+    foreach: ${robot}
+    do:
+      cmd: motiontrans retarget data/ingest/${key} --out data/retarget/${key} --params params.yaml
+      deps:
+        - data/ingest/${key}
+        - motiontrans/retarget
+        - motiontrans/robots
+      params:
+        - retarget
+      outs:
+        - data/retarget/${key}
+
+  prepare:
+    foreach: ${episodes}
+    do:
+      cmd: >-
+        motiontrans prepare --ingest data/ingest/${key} --retarget data/retarget/${key}
+        --out data/prepared/${key} --params params.yaml
+      deps:
+        - data/ingest/${key}
+        - data/retarget/${key}
+        - motiontrans/dataset/prepare.py
+        - motiontrans/dataset/timeline.py
+        - motiontrans/dataset/images.py
+        - motiontrans/dataset/schema.py
+      params:
+        - prepare
+      outs:
+        - data/prepared/${key}
+
+  shards:
+    cmd: motiontrans shards --prepared data/prepared --out data/dataset --params params.yaml
+    deps:
+      - data/prepared
+      - motiontrans/dataset
+    params:
+      - shards
+    outs:
+      - data/dataset
+
+  report:
+    cmd: >-
+      motiontrans report --ingest data/ingest --retarget data/retarget --calibration data/calibration
+      --dataset data/dataset --out data/report --params params.yaml
+    deps:
+      - data/ingest
+      - data/retarget
+      - data/calibration
+      - data/dataset
+      - motiontrans/report.py
+    params:
+      - report
+    outs:
+      - data/report/report.md
+      - data/report/sessions.csv
+    metrics:
+      - data/report/metrics.json:
+          cache: false
+    plots:
+      - data/report/wrist_coverage.png:
+          cache: false
+      - data/report/episodes_per_task.png:
+          cache: false
+      - data/report/quality.png:
+          cache: false

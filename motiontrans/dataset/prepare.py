@@ -1,0 +1,312 @@
+"""One interim session -> one prepared episode (slowed, resampled, cropped + resized JPEGs).
+
+Inputs (``motiontrans.interim``): ``ingest/<id>/images.parquet`` + ``facts.json`` and
+``retarget/<id>/trajectory.parquet`` (+ ``facts.json`` when present). Output: a folder with
+``episode.json``, ``frames.parquet`` and ``images.parquet`` (``schema.PREPARED_*``), written
+atomically. Each raw frame that some policy step shows is decoded exactly once; steps that show the
+same raw frame share its encoded bytes.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from motiontrans.dataset import timeline
+from motiontrans.dataset.images import ImageTransform, decode_bgr
+from motiontrans.dataset.schema import (
+    EMBODIMENTS,
+    PREPARED_EPISODE_FILE,
+    PREPARED_FORMAT_VERSION,
+    PREPARED_FRAMES_FILE,
+    PREPARED_FRAMES_SCHEMA,
+    PREPARED_IMAGES_FILE,
+    PREPARED_IMAGES_SCHEMA,
+)
+from motiontrans.errors import SessionError
+from motiontrans.interim import FACTS_FILE, IMAGES_FILE, TRAJECTORY_FILE
+from motiontrans.io import atomic_dir, write_json_atomic
+
+REQUIRED_FACTS: tuple[str, ...] = (
+    "session_id",
+    "session_kind",
+    "task_name",
+    "task_prompt",
+    "scene",
+    "source_file",
+    "source_sha256",
+    "image_width",
+    "image_height",
+    "camera_fps",
+    "n_frames",
+)
+
+# Parquet writer settings shared by every table we write: fixed, so reruns give the same bytes.
+PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3, "write_statistics": True}
+
+
+@dataclass(frozen=True)
+class PreparedEpisode:
+    meta: dict[str, Any]  # episode.json
+    frames: pa.Table  # PREPARED_FRAMES_SCHEMA
+    jpegs: list[bytes]  # one per frame, same order
+
+    @property
+    def session_id(self) -> str:
+        return str(self.meta["session_id"])
+
+    @property
+    def skipped(self) -> bool:
+        return self.meta.get("status", "ok") != "ok"
+
+
+def _fail(path: Path, problem: str, code: str, session_id: str | None = None) -> SessionError:
+    return SessionError(path, problem, code=f"prepare.{code}", session_id=session_id)
+
+
+def read_facts(path: Path, required: tuple[str, ...] = ()) -> dict[str, Any]:
+    try:
+        facts = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise _fail(path, "file is missing", "missing_file") from None
+    except json.JSONDecodeError as exc:
+        raise _fail(path, f"not valid JSON: {exc}", "bad_facts") from None
+    if not isinstance(facts, dict):
+        raise _fail(path, "facts must be a JSON object", "bad_facts")
+    missing = [k for k in required if k not in facts]
+    if missing:
+        raise _fail(path, f"missing key(s) {', '.join(missing)}", "bad_facts", facts.get("session_id"))
+    return facts
+
+
+def _read_table(path: Path, columns: list[str], session_id: str) -> pa.Table:
+    try:
+        return pq.read_table(path, columns=columns)
+    except FileNotFoundError:
+        raise _fail(path, "file is missing", "missing_file", session_id) from None
+    except (pa.ArrowInvalid, KeyError) as exc:
+        raise _fail(path, f"unreadable or missing columns: {exc}", "bad_table", session_id) from None
+
+
+def _fixed_list(table: pa.Table, name: str, width: int) -> np.ndarray:
+    values = table.column(name).combine_chunks().flatten().to_numpy(zero_copy_only=False)
+    return np.asarray(values, dtype=np.float64).reshape(-1, width)
+
+
+def prepare_session(
+    ingest_dir: Path,
+    retarget_dir: Path,
+    *,
+    fps: float,
+    slowdown: float | Mapping[str, float],
+    transform: ImageTransform,
+    human_default_slowdown: float = 2.25,
+) -> PreparedEpisode:
+    """Prepare one session. ``slowdown`` is the factor, or a task -> factor map for human sessions
+    (tasks missing from it use ``human_default_slowdown``; robot sessions always use 1)."""
+    ingest_dir, retarget_dir = Path(ingest_dir), Path(retarget_dir)
+    facts = read_facts(ingest_dir / FACTS_FILE, ("session_id",))
+    sid = str(facts["session_id"])
+    retarget_facts_path = retarget_dir / FACTS_FILE
+    retarget_facts = read_facts(retarget_facts_path) if retarget_facts_path.exists() else {}
+    if retarget_facts.get("session_id", sid) != sid:
+        raise _fail(
+            retarget_facts_path, f"session id {retarget_facts['session_id']!r} != {sid!r}", "mismatch", sid
+        )
+    # Sessions ingest or retarget set aside (dropped, rejected) become a "skipped" marker, not an
+    # error: the per-session DAG goes on and the shards list them with their reason.
+    for stage, stage_facts in (("ingest", facts), ("retarget", retarget_facts)):
+        status = stage_facts.get("status", "ok")
+        if status != "ok":
+            return skipped_episode(sid, f"{stage}: {status}", str(stage_facts.get("reason", "")), facts)
+    facts = read_facts(ingest_dir / FACTS_FILE, REQUIRED_FACTS)
+    kind = facts["session_kind"]
+    if kind not in EMBODIMENTS:
+        raise _fail(
+            ingest_dir / FACTS_FILE, f"session_kind {kind!r} is not one of {EMBODIMENTS}", "bad_facts", sid
+        )
+    factor = _slowdown_for(kind, str(facts["task_name"]), slowdown, human_default_slowdown)
+
+    traj_path = retarget_dir / TRAJECTORY_FILE
+    traj = _read_table(
+        traj_path,
+        [
+            "frame_index",
+            "t_ns",
+            "wrist_position",
+            "wrist_quat_xyzw",
+            "hand_joints",
+            "retarget_residual",
+            "reachable",
+        ],
+        sid,
+    )
+    if traj.num_rows == 0:
+        raise _fail(traj_path, "trajectory is empty", "empty", sid)
+    t_ns = traj.column("t_ns").to_numpy().astype(np.int64)
+    if np.any(np.diff(t_ns) <= 0):
+        bad = int(np.argmax(np.diff(t_ns) <= 0))
+        raise _fail(traj_path, f"t_ns not strictly increasing at row {bad + 1}", "bad_timestamps", sid)
+    position = _fixed_list(traj, "wrist_position", 3)
+    quat = _fixed_list(traj, "wrist_quat_xyzw", 4)
+    hand = _fixed_list(traj, "hand_joints", 6)
+    residual_raw = traj.column("retarget_residual").to_numpy().astype(np.float64)
+    if not all(np.isfinite(a).all() for a in (position, quat, hand, residual_raw)):
+        raise _fail(traj_path, "non-finite wrist pose, hand joints or residual", "non_finite", sid)
+    norms = np.linalg.norm(quat, axis=1)
+    if np.any(np.abs(norms - 1.0) > 1e-3):
+        raise _fail(traj_path, "quaternions are not unit (|q| off by > 1e-3)", "bad_quaternion", sid)
+    res = timeline.resample(t_ns, position, quat / norms[:, None], hand, fps=fps, slowdown=factor)
+
+    images_path = ingest_dir / IMAGES_FILE
+    images = _read_table(images_path, ["frame_index", "t_ns", "jpeg"], sid)
+    if images.num_rows == 0:
+        raise _fail(images_path, "no images", "empty", sid)
+    image_t = images.column("t_ns").to_numpy().astype(np.int64)
+    if np.any(np.diff(image_t) <= 0):
+        raise _fail(images_path, "t_ns not strictly increasing", "bad_timestamps", sid)
+    image_rows = timeline.nearest_index(image_t, res.source_t_ns.astype(np.float64))
+    jpeg_column = images.column("jpeg")
+    encoded: dict[int, bytes] = {}
+    crop_box = None
+    for row in np.unique(image_rows).tolist():  # each needed raw frame decoded once
+        try:
+            raw = decode_bgr(jpeg_column[row].as_py())
+        except ValueError:
+            raise _fail(images_path, f"row {row}: JPEG does not decode", "image_decode", sid) from None
+        if crop_box is None:
+            crop_box = transform.crop_box(raw.shape[1], raw.shape[0])
+        encoded[row] = transform.encode(transform.apply(raw))
+    jpegs = [encoded[r] for r in image_rows.tolist()]
+
+    nearest = res.nearest_sample
+    residual = residual_raw[nearest]
+    reachable = traj.column("reachable").to_numpy(zero_copy_only=False)[nearest].astype(bool)
+    n = len(res)
+    frames = pa.Table.from_pydict(
+        {
+            "frame_index": pa.array(np.arange(n, dtype=np.int32)),
+            "timestamp": pa.array(res.timestamp),
+            "source_t_ns": pa.array(res.source_t_ns),
+            "source_frame_index": pa.array(
+                images.column("frame_index").to_numpy()[image_rows].astype(np.int32)
+            ),
+            "wrist_position": _list_array(res.position, 3),
+            "wrist_quat_xyzw": _list_array(res.quat_xyzw, 4),
+            "hand_joints": _list_array(res.hand, 6),
+            "retarget_residual": pa.array(residual),
+            "reachable": pa.array(reachable),
+        },
+        schema=PREPARED_FRAMES_SCHEMA,
+    )
+    raw_reach = traj.column("reachable").to_numpy(zero_copy_only=False).astype(bool)
+    meta = {
+        "prepared_format_version": PREPARED_FORMAT_VERSION,
+        "session_id": sid,
+        "status": "ok",
+        "embodiment": kind,
+        "task_name": str(facts["task_name"]),
+        "task_prompt": str(facts["task_prompt"]),
+        "scene": str(facts["scene"]),
+        "source_file": str(facts["source_file"]),
+        "source_sha256": str(facts["source_sha256"]),
+        "length": n,
+        "duration_s": (n - 1) / fps,
+        "fps": fps,
+        "slowdown": factor,
+        "image_width": transform.out_width,
+        "image_height": transform.out_height,
+        "jpeg_quality": transform.jpeg_quality,
+        "crop_box": list(crop_box) if crop_box else None,
+        "distinct_images": len(encoded),
+        "raw": {
+            "image_width": int(facts["image_width"]),
+            "image_height": int(facts["image_height"]),
+            "camera_fps": float(facts["camera_fps"]),
+            "n_frames": int(facts["n_frames"]),
+            "trajectory_rows": int(traj.num_rows),
+            "image_rows": int(images.num_rows),
+            "duration_s": float(t_ns[-1] - t_ns[0]) / 1e9,
+        },
+        "quality": {
+            # Everything ingest reported beyond the required keys (quality counters, trims, ...).
+            "ingest": {k: v for k, v in facts.items() if k not in REQUIRED_FACTS},
+            "retarget": {k: v for k, v in retarget_facts.items() if k != "session_id"},
+            "reachable_fraction": float(raw_reach.mean()),
+            "retarget_residual_mean": float(residual_raw.mean()),
+            "retarget_residual_max": float(residual_raw.max()),
+        },
+    }
+    return PreparedEpisode(meta=meta, frames=frames, jpegs=jpegs)
+
+
+def skipped_episode(session_id: str, status: str, reason: str, facts: dict[str, Any]) -> PreparedEpisode:
+    """A prepared episode with no frames that records why the session is left out."""
+    meta = {
+        "prepared_format_version": PREPARED_FORMAT_VERSION,
+        "session_id": session_id,
+        "status": status,
+        "reason": reason,
+        "embodiment": facts.get("session_kind"),
+        "task_name": facts.get("task_name"),
+        "length": 0,
+    }
+    empty = pa.Table.from_pylist([], schema=PREPARED_FRAMES_SCHEMA)
+    return PreparedEpisode(meta=meta, frames=empty, jpegs=[])
+
+
+def _slowdown_for(kind: str, task: str, slowdown: float | Mapping[str, float], human_default: float) -> float:
+    if kind == "robot":
+        return 1.0
+    if isinstance(slowdown, Mapping):
+        return float(slowdown.get(task, human_default))
+    return float(slowdown)
+
+
+def _list_array(values: np.ndarray, width: int) -> pa.Array:
+    flat = pa.array(np.ascontiguousarray(values, dtype=np.float64).reshape(-1))
+    return pa.FixedSizeListArray.from_arrays(flat, width)
+
+
+def write_prepared(episode: PreparedEpisode, out_dir: Path) -> None:
+    """Write the episode folder atomically (the old folder, if any, is swapped out whole)."""
+    images = pa.Table.from_pydict(
+        {
+            "frame_index": pa.array(np.arange(len(episode.jpegs), dtype=np.int32)),
+            "jpeg": pa.array(episode.jpegs, type=pa.binary()),
+        },
+        schema=PREPARED_IMAGES_SCHEMA,
+    )
+    with atomic_dir(out_dir) as tmp:
+        pq.write_table(episode.frames, tmp / PREPARED_FRAMES_FILE, **PARQUET_OPTIONS)
+        # JPEG bytes do not compress: store them plainly, one row group of whole images.
+        pq.write_table(images, tmp / PREPARED_IMAGES_FILE, compression="none", write_statistics=False)
+        write_json_atomic(tmp / PREPARED_EPISODE_FILE, episode.meta)
+
+
+def read_prepared_meta(episode_dir: Path) -> dict[str, Any]:
+    meta = read_facts(Path(episode_dir) / PREPARED_EPISODE_FILE, ("session_id", "length"))
+    version = meta.get("prepared_format_version")
+    if version != PREPARED_FORMAT_VERSION:
+        raise _fail(
+            Path(episode_dir) / PREPARED_EPISODE_FILE,
+            f"prepared format version {version!r}, expected {PREPARED_FORMAT_VERSION}",
+            "version",
+            meta.get("session_id"),
+        )
+    return meta
+
+
+def read_prepared_frames(episode_dir: Path) -> pa.Table:
+    return pq.read_table(Path(episode_dir) / PREPARED_FRAMES_FILE, schema=PREPARED_FRAMES_SCHEMA)
+
+
+def read_prepared_jpegs(episode_dir: Path) -> pa.ChunkedArray:
+    return pq.read_table(Path(episode_dir) / PREPARED_IMAGES_FILE, columns=["jpeg"]).column("jpeg")

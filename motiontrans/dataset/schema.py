@@ -1,0 +1,189 @@
+"""The policy dataset format (version 1), declared once: files, tables, columns, dtypes, shapes.
+
+Two artifacts, each a directory written atomically:
+
+Prepared episode (output of the per-session ``prepare`` stage)::
+
+    <prepared>/<session_id>/
+        episode.json     session facts + how it was prepared (PREPARED_EPISODE_KEYS)
+        frames.parquet   one row per policy step (PREPARED_FRAMES_SCHEMA)
+        images.parquet   the step's 224x224 JPEG (PREPARED_IMAGES_SCHEMA)
+
+Shards (output of the aggregate ``shards`` stage)::
+
+    <shards>/
+        meta/info.json         format version, fps, features (dtype/shape/names), totals, layout
+        meta/stats.json        statistics of state, proprio and actions (unified + per embodiment)
+        meta/episodes.parquet  one row per episode (EPISODES_SCHEMA)
+        meta/tasks.parquet     one row per task (TASKS_SCHEMA)
+        data/frames.parquet    one row per frame, time-major (FRAMES_SCHEMA)
+        images.zarr/           zarr v3 group in Diffusion Policy ReplayBuffer layout:
+            data/rgb           (N,) variable-length bytes, one JPEG a chunk, sharded
+            meta/episode_ends  (E,) int64, cumulative episode ends
+
+Row ``i`` of ``data/frames.parquet`` and element ``i`` of ``images.zarr/data/rgb`` are the same
+frame; ``index`` is that global row number. ``docs/dataset-format.md`` explains the choices.
+"""
+
+from __future__ import annotations
+
+import pyarrow as pa
+
+from motiontrans.interim import HAND_JOINT_ORDER
+
+DATASET_FORMAT_VERSION = 1
+PREPARED_FORMAT_VERSION = 1
+DATASET_FORMAT_NAME = "motiontrans-shards"
+
+# Embodiment codes used by the loader (``embodiment`` tensor) and by stats keys.
+EMBODIMENTS: tuple[str, ...] = ("human", "robot")
+
+# --- prepared episode -------------------------------------------------------------------------
+PREPARED_EPISODE_FILE = "episode.json"
+PREPARED_FRAMES_FILE = "frames.parquet"
+PREPARED_IMAGES_FILE = "images.parquet"
+
+# --- shards ------------------------------------------------------------------------------------
+INFO_FILE = "meta/info.json"
+STATS_FILE = "meta/stats.json"
+EPISODES_FILE = "meta/episodes.parquet"
+TASKS_FILE = "meta/tasks.parquet"
+FRAMES_FILE = "data/frames.parquet"
+IMAGES_STORE = "images.zarr"
+IMAGES_ARRAY = "data/rgb"  # inside IMAGES_STORE
+EPISODE_ENDS_ARRAY = "meta/episode_ends"  # inside IMAGES_STORE
+
+# State = wrist pose in the camera frame (position 3 + rot6d 6, first two rotation ROWS) + hand 6.
+POSITION_NAMES: tuple[str, ...] = ("x", "y", "z")
+ROT6D_NAMES: tuple[str, ...] = ("r11", "r12", "r13", "r21", "r22", "r23")
+HAND_NAMES: tuple[str, ...] = tuple(f"hand_{name}" for name in HAND_JOINT_ORDER)
+STATE_NAMES: tuple[str, ...] = POSITION_NAMES + ROT6D_NAMES + HAND_NAMES
+STATE_DIM = len(STATE_NAMES)  # 15
+POSITION_SLICE = slice(0, 3)
+ROT6D_SLICE = slice(3, 9)
+HAND_SLICE = slice(9, 15)
+
+# Quantiles stored in stats.json (the LeRobot v3 set).
+STATS_QUANTILES: tuple[float, ...] = (0.01, 0.10, 0.50, 0.90, 0.99)
+
+
+def _f64(n: int) -> pa.DataType:
+    return pa.list_(pa.float64(), n)
+
+
+def _meta(version: int) -> dict[str, str]:
+    return {"motiontrans_dataset_format_version": str(version)}
+
+
+PREPARED_FRAMES_SCHEMA = pa.schema(
+    [
+        pa.field("frame_index", pa.int32(), nullable=False),  # policy step k, from 0
+        pa.field("timestamp", pa.float64(), nullable=False),  # k / fps, seconds of policy time
+        pa.field("source_t_ns", pa.int64(), nullable=False),  # raw device time this step samples
+        pa.field("source_frame_index", pa.int32(), nullable=False),  # raw camera frame shown (nearest)
+        pa.field("wrist_position", _f64(3), nullable=False),  # hand base in camera frame, m
+        pa.field("wrist_quat_xyzw", _f64(4), nullable=False),  # unit, w >= 0
+        pa.field("hand_joints", _f64(6), nullable=False),  # HAND_JOINT_ORDER, rad
+        pa.field("retarget_residual", pa.float64(), nullable=False),  # of the nearest raw sample
+        pa.field("reachable", pa.bool_(), nullable=False),  # of the nearest raw sample
+    ],
+    metadata=_meta(PREPARED_FORMAT_VERSION),
+)
+
+PREPARED_IMAGES_SCHEMA = pa.schema(
+    [
+        pa.field("frame_index", pa.int32(), nullable=False),
+        pa.field("jpeg", pa.binary(), nullable=False),
+    ],
+    metadata=_meta(PREPARED_FORMAT_VERSION),
+)
+
+# Keys every prepared episode.json carries (more may follow in later versions).
+PREPARED_EPISODE_KEYS: tuple[str, ...] = (
+    "prepared_format_version",
+    "session_id",
+    "embodiment",
+    "task_name",
+    "task_prompt",
+    "scene",
+    "source_file",
+    "source_sha256",
+    "length",
+    "fps",
+    "slowdown",
+    "image_width",
+    "image_height",
+    "raw",
+    "crop_box",
+    "quality",
+)
+
+FRAMES_SCHEMA = pa.schema(
+    [
+        pa.field("index", pa.int64(), nullable=False),  # global row == image element
+        pa.field("episode_index", pa.int32(), nullable=False),
+        pa.field("frame_index", pa.int32(), nullable=False),
+        pa.field("timestamp", pa.float64(), nullable=False),
+        pa.field("task_index", pa.int32(), nullable=False),
+        pa.field("embodiment", pa.string(), nullable=False),  # one of EMBODIMENTS
+        pa.field("wrist_position", _f64(3), nullable=False),
+        pa.field("wrist_quat_xyzw", _f64(4), nullable=False),
+        pa.field("hand_joints", _f64(6), nullable=False),
+        pa.field("state", _f64(STATE_DIM), nullable=False),  # STATE_NAMES, absolute
+        pa.field("source_t_ns", pa.int64(), nullable=False),
+        pa.field("source_frame_index", pa.int32(), nullable=False),
+        pa.field("retarget_residual", pa.float64(), nullable=False),
+        pa.field("reachable", pa.bool_(), nullable=False),
+    ],
+    metadata=_meta(DATASET_FORMAT_VERSION),
+)
+
+EPISODES_SCHEMA = pa.schema(
+    [
+        pa.field("episode_index", pa.int32(), nullable=False),
+        pa.field("session_id", pa.string(), nullable=False),
+        pa.field("task_index", pa.int32(), nullable=False),
+        pa.field("task_name", pa.string(), nullable=False),
+        pa.field("embodiment", pa.string(), nullable=False),
+        pa.field("scene", pa.string(), nullable=False),
+        pa.field("length", pa.int64(), nullable=False),  # frames at the policy rate
+        pa.field("dataset_from_index", pa.int64(), nullable=False),  # first global row
+        pa.field("dataset_to_index", pa.int64(), nullable=False),  # one past the last
+        pa.field("duration_s", pa.float64(), nullable=False),  # policy time, (length - 1) / fps
+        pa.field("slowdown", pa.float64(), nullable=False),
+        pa.field("source_file", pa.string(), nullable=False),
+        pa.field("source_sha256", pa.string(), nullable=False),
+        pa.field("raw_fps", pa.float64(), nullable=False),
+        pa.field("raw_frames", pa.int64(), nullable=False),
+        pa.field("raw_duration_s", pa.float64(), nullable=False),
+        pa.field("raw_image_width", pa.int32(), nullable=False),
+        pa.field("raw_image_height", pa.int32(), nullable=False),
+        pa.field("reachable_fraction", pa.float64(), nullable=False),
+        pa.field("retarget_residual_mean", pa.float64(), nullable=False),
+        pa.field("retarget_residual_max", pa.float64(), nullable=False),
+        pa.field("distinct_images", pa.int64(), nullable=False),  # raw frames actually shown
+        pa.field("quality_json", pa.string(), nullable=False),  # ingest + retarget facts, canonical JSON
+    ],
+    metadata=_meta(DATASET_FORMAT_VERSION),
+)
+
+TASKS_SCHEMA = pa.schema(
+    [
+        pa.field("task_index", pa.int32(), nullable=False),
+        pa.field("task_name", pa.string(), nullable=False),
+        pa.field("prompt", pa.string(), nullable=False),
+        pa.field("embodiment", pa.string(), nullable=False),  # "human", "robot" or "human+robot"
+        pa.field("human_episodes", pa.int64(), nullable=False),
+        pa.field("robot_episodes", pa.int64(), nullable=False),
+    ],
+    metadata=_meta(DATASET_FORMAT_VERSION),
+)
+
+# Statistics features in stats.json: name -> what the values are (all STATE_NAMES-shaped, 15).
+STATS_FEATURES: dict[str, str] = {
+    "state": "absolute state of every frame (= absolute proprio)",
+    "proprio_relative": "proprio history steps as poses relative to the current wrist pose",
+    "action_absolute": "action-chunk steps as absolute states",
+    "action_relative": "action-chunk steps as poses relative to the last observed wrist pose",
+}
+STATS_SCOPES: tuple[str, ...] = ("unified", *EMBODIMENTS)

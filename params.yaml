@@ -1,0 +1,78 @@
+# One section per stage, mapped one-to-one onto that stage's frozen config dataclass
+# (stages/<stage>.py: CONFIG_CLASS); unknown keys are an error. Defaults follow the paper.
+
+calibrate:                          # VR headset -> camera (ChArUco + anchor block)
+  min_frames: 3                     # board must be found in at least this many frames
+  min_corners: 6                    # ChArUco corners per frame for a pose
+  max_frame_reprojection_error_px: 2.0
+  max_reprojection_error_px: 1.0    # pass/fail limits
+  outlier_translation_mm: 10.0
+  outlier_rotation_deg: 2.0
+  max_spread_mm: 5.0
+  max_spread_deg: 1.0
+  aggregation: median               # median | mean | joint
+  use_head_pose: true               # compensate head motion between frames
+  max_head_pose_gap_s: 0.1
+
+ingest:
+  hand: right
+  max_gap_frames: 3                 # tracking dropouts up to 3 headset samples are interpolated
+  max_timestamp_gap_s: 0.5          # a larger gap rejects the episode
+  static_start_threshold_m: 0.005   # trim the start until the wrist has moved 5 mm
+  min_frames: 8
+
+retarget:
+  method:
+    name: vector                    # vector | dexpilot | position
+    scaling: 1.1
+    huber_delta: 0.02
+    regularization: 0.004           # towards the previous frame
+    low_pass_alpha: 0.1             # reset at every episode
+    dexpilot:
+      project_dist: 0.03
+      escape_dist: 0.05
+      eta1: 0.0001
+      eta2: 0.03
+      thumb_pair_weight: 200.0
+      finger_pair_weight: 400.0
+  solver:
+    schedule: parallel              # parallel (time-parallel Gauss-Newton) | sequential
+    tolerance: 1.0e-08
+    newton_switch: 0.3
+    max_sweeps: 60
+    max_newton: 12
+    max_iterations: 100
+    line_search: 8
+    initial: mid
+  reachability:
+    enabled: true
+    camera_eye: [0.05, 0.4, 0.43]   # nominal camera placement (robot base frame) for human data
+    camera_target: [0.45, 0.4, 0.0]
+    position_tolerance: 0.002
+    rotation_tolerance: 0.0349
+    max_iterations: 60
+    restarts: 2
+  allow_failed_calibration: false
+
+prepare:
+  fps: 10.0                         # policy rate
+  human_slowdown: 2.25
+  task_slowdown: {}                 # per-task override, e.g. {bread_bucket: 2.0}
+  crop_width: 640                   # centre crop at the reference size, scaled with the raw size
+  crop_height: 480
+  crop_reference_width: 1280
+  crop_reference_height: 720
+  image_width: 224
+  image_height: 224
+  jpeg_quality: 90
+  interpolation: area
+
+shards:
+  frames_per_shard: 4096
+  proprio_horizon: 2                # T_P
+  action_horizon: 16                # T_A
+  action_start: 1
+
+report:
+  max_points: 20000
+  dpi: 110

@@ -1,0 +1,131 @@
+"""Stage ``prepare``: run function, CLI command, params section, skipped sessions."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from motiontrans.dataset.synthetic import write_session
+from motiontrans.io import write_json_atomic
+from stages import prepare as stage
+
+SMALL = {"image_width": 32, "image_height": 32}
+
+
+@pytest.fixture
+def session(tmp_path: Path) -> Callable[..., tuple[Path, Path]]:
+    def make(session_id: str = "h-1", **kwargs: object) -> tuple[Path, Path]:
+        return write_session(tmp_path / "ingest", tmp_path / "retarget", session_id, **kwargs)
+
+    return make
+
+
+@pytest.fixture
+def cli() -> Callable[..., object]:
+    app = typer.Typer()
+    app.callback()(lambda: None)  # keep a command group, as the real CLI does
+    stage.register(app)
+    runner = CliRunner()
+    return lambda *args: runner.invoke(app, list(map(str, args)))
+
+
+def test_run_prepare_writes_the_episode_folder(
+    tmp_path: Path, session: Callable[..., tuple[Path, Path]]
+) -> None:
+    ingest, retarget = session(n_frames=31)
+    episode = stage.run_prepare(ingest, retarget, tmp_path / "prepared/h-1", stage.PrepareConfig(**SMALL))
+    assert sorted(p.name for p in (tmp_path / "prepared/h-1").iterdir()) == [
+        "episode.json",
+        "frames.parquet",
+        "images.parquet",
+    ]
+    meta = json.loads((tmp_path / "prepared/h-1/episode.json").read_text())
+    assert meta == episode.meta
+    assert meta["length"] == 23 and meta["slowdown"] == 2.25 and meta["image_width"] == 32
+    assert stage.summary_line(episode).startswith("h-1: human pick_cup, 31 raw samples (1.00 s) -> 23 steps")
+
+
+def test_cli_reads_its_params_section(
+    tmp_path: Path, session: Callable[..., tuple[Path, Path]], cli: Callable[..., object]
+) -> None:
+    ingest, retarget = session(n_frames=31, task="fold_towel")
+    params = tmp_path / "params.yaml"
+    params.write_text(
+        "prepare:\n  human_slowdown: 1.5\n  task_slowdown: {fold_towel: 3.0}\n  image_width: 48\n"
+    )
+    result = cli(
+        "prepare", "--ingest", ingest, "--retarget", retarget, "--out", tmp_path / "out", "--params", params
+    )
+    assert result.exit_code == 0, result.output
+    meta = json.loads((tmp_path / "out/episode.json").read_text())
+    assert meta["slowdown"] == 3.0 and meta["length"] == 31 and meta["image_width"] == 48
+    assert "31 steps at 10 fps (slowdown 3)" in result.output
+
+
+def test_cli_reports_config_and_session_errors(
+    tmp_path: Path, session: Callable[..., tuple[Path, Path]], cli: Callable[..., object]
+) -> None:
+    ingest, retarget = session()
+    params = tmp_path / "params.yaml"
+    params.write_text("prepare:\n  slowdown: 2\n")
+    result = cli(
+        "prepare", "--ingest", ingest, "--retarget", retarget, "--out", tmp_path / "out", "--params", params
+    )
+    assert result.exit_code == 2 and "unknown key" in result.output
+    (retarget / "trajectory.parquet").unlink()
+    result = cli("prepare", "--ingest", ingest, "--retarget", retarget, "--out", tmp_path / "out")
+    assert result.exit_code == 2 and "trajectory.parquet" in result.output and "missing_file" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_rejected_session_becomes_a_skipped_marker(
+    tmp_path: Path, session: Callable[..., tuple[Path, Path]], cli: Callable[..., object]
+) -> None:
+    ingest, retarget = session("r-9", kind="robot")
+    write_json_atomic(
+        ingest / "facts.json", {"session_id": "r-9", "status": "rejected", "reason": "camera gap 0.8 s"}
+    )
+    (retarget / "trajectory.parquet").unlink()  # retarget wrote nothing usable either
+    result = cli("prepare", "--ingest", ingest, "--retarget", retarget, "--out", tmp_path / "out")
+    assert result.exit_code == 0, result.output
+    assert "r-9: skipped (ingest: rejected: camera gap 0.8 s)" in result.output
+    meta = json.loads((tmp_path / "out/episode.json").read_text())
+    assert meta["status"] == "ingest: rejected" and meta["length"] == 0
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ValueError):
+        stage.PrepareConfig(fps=0)
+    with pytest.raises(ValueError):
+        stage.PrepareConfig(crop_width=1281)
+    assert stage.CONFIG_CLASS is stage.PrepareConfig and stage.PARAMS_SECTION == "prepare"
+
+
+def test_installed_cli_dispatches_prepare(tmp_path: Path, session: Callable[..., tuple[Path, Path]]) -> None:
+    ingest, retarget = session(n_frames=10)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "stages.cli",
+            "prepare",
+            "--ingest",
+            str(ingest),
+            "--retarget",
+            str(retarget),
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert (tmp_path / "out/episode.json").is_file()
