@@ -1,0 +1,286 @@
+"""The data-quality report written by every rebuild (stage ``report``).
+
+Per session: the ingest facts (drops, repairs, trims, sync skew), the calibration error of its
+calibration session, the retargeting residual and the unreachable share. Per dataset: episode
+counts per task and embodiment, and the human vs robot wrist-position coverage in the camera frame
+(the workspace mismatch the paper discusses), as pictures. Output folder::
+
+    report.md        the report, linking the pictures
+    metrics.json     dataset-level figures (``dvc metrics show``)
+    sessions.csv     one row per session (``dvc plots`` / spreadsheets)
+    episodes_per_task.png, wrist_coverage.png, quality.png
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from motiontrans import interim
+from motiontrans.dataset import schema as D
+from motiontrans.io import atomic_dir, write_json_atomic
+
+SESSION_COLUMNS: tuple[str, ...] = (
+    "session_id",
+    "kind",
+    "task",
+    "status",
+    "frames",
+    "dropout_gaps",
+    "repaired_gaps",
+    "trimmed_frames",
+    "sync_skew_ms_max",
+    "calibration",
+    "calibration_error_px",
+    "retarget_residual_mean",
+    "unreachable_share",
+    "reason",
+)
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    """Params section ``report``."""
+
+    max_points: int = 20000  # wrist samples drawn per embodiment in the coverage plot
+    dpi: int = 110
+
+
+def _json(path: Path) -> dict[str, Any] | None:
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _human_residual(facts: dict[str, Any], retarget: dict[str, Any]) -> float | str:
+    """Mean fingertip-vector residual (m) of a retargeted human session; "" otherwise."""
+    if facts.get("session_kind") != "human" or "residual_m" not in retarget:
+        return ""
+    return float(retarget["residual_m"]["mean"])
+
+
+def collect_sessions(ingest_dir: Path, retarget_dir: Path, calibration_dir: Path) -> list[dict[str, Any]]:
+    """One row per ingested session (sorted by id), joined with its calibration and retargeting."""
+    calibrations = {p.stem: _json(p) for p in sorted(Path(calibration_dir).glob("*.json"))}
+    rows = []
+    for facts_path in sorted(Path(ingest_dir).glob(f"*/{interim.FACTS_FILE}")):
+        facts = _json(facts_path) or {}
+        counts = facts.get("counts", {})
+        session_id = facts.get("session_id", facts_path.parent.name)
+        retarget = _json(Path(retarget_dir) / facts_path.parent.name / interim.FACTS_FILE) or {}
+        calibration_id = facts.get("calibration_session_id", "")
+        calibration = calibrations.get(calibration_id) or {}
+        rows.append(
+            {
+                "session_id": session_id,
+                "kind": facts.get("session_kind", ""),
+                "task": facts.get("task_name", ""),
+                "status": facts.get("status", "")
+                if retarget.get("status", "ok") == "ok"
+                else retarget["status"],
+                "frames": facts.get("n_frames", 0),
+                "dropout_gaps": counts.get("dropout_gaps", 0),
+                "repaired_gaps": counts.get("repaired_gaps", 0),
+                "trimmed_frames": counts.get("trimmed_static_start_frames", 0),
+                "sync_skew_ms_max": counts.get("sync_skew_ms_max", 0.0),
+                "calibration": calibration_id,
+                "calibration_error_px": calibration.get("reprojection_error_px", ""),
+                "retarget_residual_mean": _human_residual(facts, retarget),
+                "unreachable_share": retarget.get("unreachable_share", ""),
+                "reason": facts.get("reason", "") or retarget.get("reason", ""),
+            }
+        )
+    return rows
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _markdown_table(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for row in rows:
+        lines.append("| " + " | ".join(_fmt(row.get(c, "")).replace("|", "/") for c in columns) + " |")
+    return "\n".join(lines)
+
+
+def _savefig(fig: Any, path: Path, dpi: int) -> None:
+    # No software/date metadata: the same data gives the same bytes.
+    fig.savefig(path, dpi=dpi, metadata={"Software": None}, bbox_inches="tight")
+
+
+def _plot_episode_counts(episodes: Any, path: Path, dpi: int) -> None:
+    import matplotlib.pyplot as plt
+
+    counts = Counter(zip(episodes["task_name"], episodes["embodiment"], strict=True))
+    tasks = sorted({t for t, _ in counts})
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.6 * len(tasks) + 2), 3.2))
+    x = np.arange(len(tasks))
+    for offset, (embodiment, color) in enumerate((("human", "#d9822b"), ("robot", "#2b6cd9"))):
+        values = [counts.get((t, embodiment), 0) for t in tasks]
+        ax.bar(x + (offset - 0.5) * 0.4, values, width=0.4, label=embodiment, color=color)
+    ax.set_xticks(x, tasks, rotation=45, ha="right")
+    ax.set_ylabel("episodes")
+    ax.set_title("Episodes per task and embodiment")
+    ax.legend()
+    _savefig(fig, path, dpi)
+    plt.close(fig)
+
+
+def _plot_coverage(frames: Any, path: Path, max_points: int, dpi: int) -> dict[str, Any]:
+    """Wrist positions in the camera frame, human vs robot: top view (x-z) and image view (x-y)."""
+    import matplotlib.pyplot as plt
+
+    embodiment = np.asarray(frames["embodiment"])
+    positions = np.asarray(frames["wrist_position"].to_pylist(), dtype=np.float64).reshape(-1, 3)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
+    stats: dict[str, Any] = {}
+    rng = np.random.default_rng(0)
+    for name, color in (("robot", "#2b6cd9"), ("human", "#d9822b")):
+        pts = positions[embodiment == name]
+        if len(pts) == 0:
+            continue
+        stats[name] = {
+            "mean": pts.mean(0).round(4).tolist(),
+            "min": pts.min(0).round(4).tolist(),
+            "max": pts.max(0).round(4).tolist(),
+            "frames": len(pts),
+        }
+        if len(pts) > max_points:
+            pts = pts[np.sort(rng.choice(len(pts), max_points, replace=False))]
+        axes[0].scatter(pts[:, 0], pts[:, 2], s=2, alpha=0.3, color=color, label=name)
+        axes[1].scatter(pts[:, 0], pts[:, 1], s=2, alpha=0.3, color=color, label=name)
+    axes[0].set(xlabel="x (m, right)", ylabel="z (m, forward)", title="Wrist coverage, top view")
+    axes[1].set(xlabel="x (m, right)", ylabel="y (m, down)", title="Wrist coverage, camera view")
+    axes[1].invert_yaxis()
+    for ax in axes:
+        ax.legend(markerscale=4)
+        ax.set_aspect("equal", adjustable="datalim")
+    if "human" in stats and "robot" in stats:
+        lo, hi = np.array(stats["robot"]["min"]), np.array(stats["robot"]["max"])
+        human = positions[embodiment == "human"]
+        inside = np.all((human >= lo) & (human <= hi), axis=1)
+        stats["human_inside_robot_box"] = round(float(inside.mean()), 4)
+    _savefig(fig, path, dpi)
+    plt.close(fig)
+    return stats
+
+
+def _plot_quality(rows: list[dict[str, Any]], path: Path, dpi: int) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
+    statuses = Counter(r["status"] for r in rows)
+    axes[0].bar(list(statuses), list(statuses.values()), color="#777777")
+    axes[0].set_title("Sessions by status")
+    residuals = [r["retarget_residual_mean"] for r in rows if isinstance(r["retarget_residual_mean"], float)]
+    human_res = [
+        r["retarget_residual_mean"]
+        for r in rows
+        if r["kind"] == "human" and isinstance(r["retarget_residual_mean"], float)
+    ]
+    axes[1].hist(human_res or residuals or [0.0], bins=20, color="#d9822b")
+    axes[1].set_title("Retarget residual (human), per session")
+    unreachable = [r["unreachable_share"] for r in rows if isinstance(r["unreachable_share"], float)]
+    axes[2].hist(unreachable or [0.0], bins=20, range=(0, 1), color="#2b6cd9")
+    axes[2].set_title("Unreachable share, per session")
+    _savefig(fig, path, dpi)
+    plt.close(fig)
+
+
+def build_report(
+    ingest_dir: Path,
+    retarget_dir: Path,
+    calibration_dir: Path,
+    dataset_dir: Path,
+    out_dir: Path,
+    config: ReportConfig,
+) -> dict[str, Any]:
+    """Write the report folder atomically; return the dataset metrics."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    rows = collect_sessions(ingest_dir, retarget_dir, calibration_dir)
+    episodes = pq.read_table(Path(dataset_dir) / D.EPISODES_FILE).to_pydict()
+    frames = pq.read_table(Path(dataset_dir) / D.FRAMES_FILE, columns=["embodiment", "wrist_position"])
+    with atomic_dir(out_dir) as tmp:
+        _plot_episode_counts(episodes, tmp / "episodes_per_task.png", config.dpi)
+        coverage = _plot_coverage(
+            frames.to_pydict() | {"wrist_position": frames["wrist_position"]},
+            tmp / "wrist_coverage.png",
+            config.max_points,
+            config.dpi,
+        )
+        _plot_quality(rows, tmp / "quality.png", config.dpi)
+        metrics = _metrics(rows, episodes, coverage)
+        write_json_atomic(tmp / "metrics.json", metrics)
+        (tmp / "sessions.csv").write_text(_csv(rows))
+        (tmp / "report.md").write_text(_markdown(rows, metrics))
+    return metrics
+
+
+def _metrics(
+    rows: list[dict[str, Any]], episodes: dict[str, list[Any]], coverage: dict[str, Any]
+) -> dict[str, Any]:
+    by_status = Counter(r["status"] for r in rows)
+    per_task = Counter(f"{t}/{e}" for t, e in zip(episodes["task_name"], episodes["embodiment"], strict=True))
+    calib = [r["calibration_error_px"] for r in rows if isinstance(r["calibration_error_px"], float)]
+    return {
+        "sessions": len(rows),
+        "sessions_by_status": dict(sorted(by_status.items())),
+        "episodes": len(episodes["episode_index"]),
+        "episodes_per_task": dict(sorted(per_task.items())),
+        "frames": int(sum(episodes["length"])),
+        "repaired_gaps": int(sum(r["repaired_gaps"] for r in rows)),
+        "calibration_error_px_mean": round(float(np.mean(calib)), 4) if calib else None,
+        "wrist_coverage": coverage,
+    }
+
+
+def _csv(rows: list[dict[str, Any]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(SESSION_COLUMNS), lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: _fmt(row.get(k, "")) for k in SESSION_COLUMNS})
+    return buffer.getvalue()
+
+
+def _markdown(rows: list[dict[str, Any]], metrics: dict[str, Any]) -> str:
+    status = ", ".join(f"{n} {s}" for s, n in metrics["sessions_by_status"].items())
+    coverage = metrics["wrist_coverage"]
+    inside = coverage.get("human_inside_robot_box")
+    parts = [
+        "# Data-quality report",
+        "",
+        f"{metrics['sessions']} sessions ({status}); {metrics['episodes']} episodes, "
+        f"{metrics['frames']} frames at the policy rate; {metrics['repaired_gaps']} dropouts repaired.",
+        "",
+        "## Episodes per task and embodiment",
+        "",
+        "![episodes per task](episodes_per_task.png)",
+        "",
+        "## Wrist coverage in the camera frame (human vs robot)",
+        "",
+        "![wrist coverage](wrist_coverage.png)",
+        "",
+        f"Share of human wrist positions inside the robot data's bounding box: {inside}."
+        if inside is not None
+        else "Only one embodiment present: no coverage comparison.",
+        "",
+        "## Session quality",
+        "",
+        "![quality](quality.png)",
+        "",
+        _markdown_table(rows, SESSION_COLUMNS),
+        "",
+    ]
+    return "\n".join(parts)
