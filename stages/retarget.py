@@ -1,8 +1,9 @@
 """Stage ``retarget``: ingest sessions -> robot-format trajectories in the camera frame.
 
-For every session folder under the ingest output (``<session_id>/frames.parquet`` + ``facts.json``)
-it writes ``<out>/<session_id>/trajectory.parquet`` (``TRAJECTORY_SCHEMA``) and ``facts.json``, the
-folder swapped in atomically. Sessions that ingest dropped or rejected (``status != "ok"``) get a
+For one ingested session folder (``ingest/<id>/frames.parquet`` + ``facts.json``) it writes
+``retarget/<id>/trajectory.parquet`` (``TRAJECTORY_SCHEMA``) and ``facts.json``, the folder swapped
+in atomically (``run_retarget_batch`` does a folder of sessions with one shared solver).
+Sessions that ingest dropped or rejected (``status != "ok"``) get a
 facts file with that status copied and no trajectory; a session that fails here (unreadable frames,
 no matching calibration, degenerate keypoints) is written as ``rejected`` with a one-line reason and
 the batch goes on.
@@ -40,7 +41,14 @@ from stages.common import PARAMS_OPTION, fail, stage_config
 PARAMS_SECTION = "retarget"
 CONFIG_CLASS = RetargetConfig
 
-__all__ = ["PARAMS_SECTION", "RetargetConfig", "SessionOutcome", "register", "run_retarget"]
+__all__ = [
+    "PARAMS_SECTION",
+    "RetargetConfig",
+    "SessionOutcome",
+    "register",
+    "run_retarget",
+    "run_retarget_batch",
+]
 
 
 @dataclass(frozen=True)
@@ -85,86 +93,114 @@ def _write(out: Path, facts: dict[str, Any], table=None) -> None:
         write_json_atomic(tmp / FACTS_FILE, facts)
 
 
+@dataclass
+class _Models:
+    """The solver and the arm model, built on first use and shared across a batch's sessions."""
+
+    config: RetargetConfig
+    retargeter: HandRetargeter | None = None
+    franka: FrankaKinematics | None = None
+
+    def get(self) -> tuple[HandRetargeter, FrankaKinematics]:
+        if self.retargeter is None or self.franka is None:
+            self.retargeter = HandRetargeter(self.config.method, self.config.solver)
+            self.franka = FrankaKinematics()
+        return self.retargeter, self.franka
+
+
+def _retarget_frames(
+    sdir: Path, ingest_facts: dict[str, Any], calibrations: dict[str, Calibration], models: _Models
+) -> tuple[str, str, Any, dict[str, Any]]:
+    """(status, reason, table, extra facts) of one session ingest kept ("ok")."""
+    config, kind, sid = models.config, str(ingest_facts["session_kind"]), str(ingest_facts["session_id"])
+    frames = read_frames(sdir / FRAMES_FILE, kind, sid)
+    if kind == "robot":
+        if ingest_facts.get("T_base_camera") is None:
+            return "rejected", "robot session without T_base_camera", None, {}
+        result = retarget_robot(frames, ingest_facts["T_base_camera"])
+        return "ok", "", result.table, result.facts
+    if kind != "human":
+        return "rejected", f"unknown session_kind {kind!r}", None, {}
+    cal = pick_calibration(calibrations, str(ingest_facts.get("calibration_session_id") or ""))
+    if isinstance(cal, str):
+        return "rejected", cal, None, {}
+    if not cal.passed and not config.allow_failed_calibration:
+        return "rejected", f"calibration {cal.session_id!r} did not pass its quality limits", None, {}
+    result = retarget_human(frames, cal, config, *models.get())
+    return "ok", "", result.table, result.facts
+
+
+def _retarget_session(
+    sdir: Path, calibrations: dict[str, Calibration], out_dir: Path, models: _Models
+) -> SessionOutcome:
+    ingest_facts = _read_facts(sdir / FACTS_FILE)
+    sid = str(ingest_facts.get("session_id") or sdir.name)
+    ingest_facts = {**ingest_facts, "session_id": sid}
+    kind = str(ingest_facts["session_kind"])
+    facts = base_facts(ingest_facts, models.config)
+    status, reason, table = str(ingest_facts["status"]), str(ingest_facts.get("reason", "")), None
+    if status == "ok":
+        try:
+            status, reason, table, extra = _retarget_frames(sdir, ingest_facts, calibrations, models)
+            facts.update(extra)
+        except SessionError as exc:
+            status, reason = "rejected", exc.one_line()
+        except ValueError as exc:
+            status, reason = "rejected", f"{sdir / FRAMES_FILE}: {exc}"
+    n = len(table) if table is not None and status == "ok" else 0
+    facts.update({"status": status, "reason": reason, "n_frames": n})
+    _write(out_dir, facts, table if status == "ok" else None)
+    ok = status == "ok"
+    return SessionOutcome(
+        sid,
+        kind,
+        status,
+        reason,
+        n,
+        float(facts.get("residual_m", {}).get("mean", 0.0)) if ok else 0.0,
+        float(facts.get("unreachable_share", 0.0)) if ok else 0.0,
+    )
+
+
 def run_retarget(
-    ingest_dir: Path | str,
+    session_dir: Path | str,
     calibration: Path | str | None,
     out_dir: Path | str,
     config: RetargetConfig | None = None,
-) -> list[SessionOutcome]:
-    """Retarget every session of ``ingest_dir`` into ``out_dir`` (see the module docstring).
+) -> SessionOutcome:
+    """Retarget one ingested session (``ingest/<id>``) into ``out_dir`` (``retarget/<id>``).
 
     ``calibration``: a calibrate-stage JSON (or a directory of them); required for human sessions.
     """
-    config = config or RetargetConfig()
-    ingest_dir, out_dir = Path(ingest_dir), Path(out_dir)
-    calibrations: dict[str, Calibration] = load_calibrations(calibration)
-    retargeter: HandRetargeter | None = None
-    franka: FrankaKinematics | None = None
-    outcomes: list[SessionOutcome] = []
-    for sdir in session_dirs(ingest_dir):
-        ingest_facts = _read_facts(sdir / FACTS_FILE)
-        sid = str(ingest_facts.get("session_id") or sdir.name)
-        kind = str(ingest_facts["session_kind"])
-        facts = base_facts({**ingest_facts, "session_id": sid}, config)
-        status, reason, table = "ok", "", None
-        if ingest_facts["status"] != "ok":
-            status, reason = str(ingest_facts["status"]), str(ingest_facts.get("reason", ""))
-        else:
-            try:
-                frames = read_frames(sdir / FRAMES_FILE, kind, sid)
-                if kind == "human":
-                    cal = pick_calibration(
-                        calibrations, str(ingest_facts.get("calibration_session_id") or "")
-                    )
-                    if isinstance(cal, str):
-                        status, reason = "rejected", cal
-                    elif not cal.passed and not config.allow_failed_calibration:
-                        status, reason = (
-                            "rejected",
-                            f"calibration {cal.session_id!r} did not pass its quality limits",
-                        )
-                    else:
-                        if retargeter is None:
-                            retargeter = HandRetargeter(config.method, config.solver)
-                            franka = FrankaKinematics()
-                        result = retarget_human(frames, cal, config, retargeter, franka)
-                        table = result.table
-                        facts.update(result.facts)
-                elif kind == "robot":
-                    if ingest_facts.get("T_base_camera") is None:
-                        status, reason = "rejected", "robot session without T_base_camera"
-                    else:
-                        result = retarget_robot(frames, ingest_facts["T_base_camera"])
-                        table = result.table
-                        facts.update(result.facts)
-                else:
-                    status, reason = "rejected", f"unknown session_kind {kind!r}"
-            except SessionError as exc:
-                status, reason = "rejected", exc.one_line()
-            except ValueError as exc:
-                status, reason = "rejected", f"{sdir / FRAMES_FILE}: {exc}"
-        n = len(table) if table is not None else 0
-        facts.update({"status": status, "reason": reason, "n_frames": n})
-        _write(out_dir / sdir.name, facts, table if status == "ok" else None)
-        outcomes.append(
-            SessionOutcome(
-                sid,
-                kind,
-                status,
-                reason,
-                n,
-                float(facts.get("residual_m", {}).get("mean", 0.0)) if status == "ok" else 0.0,
-                float(facts.get("unreachable_share", 0.0)) if status == "ok" else 0.0,
-            )
+    session_dir = Path(session_dir)
+    if not (session_dir / FACTS_FILE).is_file():
+        raise SessionError(
+            session_dir, "not an ingested session folder (no facts.json)", code="missing_input"
         )
-    return outcomes
+    models = _Models(config or RetargetConfig())
+    return _retarget_session(session_dir, load_calibrations(calibration), Path(out_dir), models)
+
+
+def run_retarget_batch(
+    ingest_root: Path | str,
+    calibration: Path | str | None,
+    out_root: Path | str,
+    config: RetargetConfig | None = None,
+) -> list[SessionOutcome]:
+    """Retarget every session folder of ``ingest_root`` into ``out_root/<id>``, sharing one solver."""
+    models = _Models(config or RetargetConfig())
+    calibrations = load_calibrations(calibration)
+    return [
+        _retarget_session(sdir, calibrations, Path(out_root) / sdir.name, models)
+        for sdir in session_dirs(Path(ingest_root))
+    ]
 
 
 def register(app: typer.Typer) -> None:
     @app.command("retarget")
     def retarget_command(
-        ingest_dir: Path = typer.Argument(..., help="Ingest output directory (one folder per session)."),
-        out: Path = typer.Option(..., "--out", help="Output directory for the retargeted sessions."),
+        session: Path = typer.Argument(..., help="One ingested session folder (ingest/<id>)."),
+        out: Path = typer.Option(..., "--out", help="Output folder for this session (retarget/<id>)."),
         calibration: Path | None = typer.Option(
             None,
             "--calibration",
@@ -175,10 +211,7 @@ def register(app: typer.Typer) -> None:
         """Human hands -> Inspire joints + wrist in the camera frame; robot sessions into the same format."""
         try:
             config = stage_config(RetargetConfig, params, PARAMS_SECTION)
-            outcomes = run_retarget(ingest_dir, calibration, out, config)
+            outcome = run_retarget(session, calibration, out, config)
         except MotionTransError as exc:
             raise fail(exc) from None
-        for outcome in outcomes:
-            typer.echo(outcome.line())
-        ok = sum(o.status == "ok" for o in outcomes)
-        typer.echo(f"retarget: {ok}/{len(outcomes)} sessions ok")
+        typer.echo(outcome.line())

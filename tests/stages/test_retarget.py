@@ -14,6 +14,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
+from motiontrans.errors import SessionError
 from motiontrans.geometry import invert, pose_matrix
 from motiontrans.human.hand import hand_forward, interpolate_angles, preset
 from motiontrans.human.keypoints import stabilised_wrist_frame
@@ -22,7 +23,7 @@ from motiontrans.retarget.config import ReachabilityConfig, RetargetConfig
 from motiontrans.robots import params as P
 from motiontrans.robots.kinematics import FrankaKinematics
 from motiontrans.sim.headset import nominal_mount
-from stages.retarget import run_retarget
+from stages.retarget import run_retarget, run_retarget_batch
 
 N_HUMAN, N_ROBOT = 24, 16
 FAST = RetargetConfig(reachability=ReachabilityConfig(restarts=0, max_iterations=40))
@@ -143,7 +144,7 @@ def ingest(tmp_path_factory) -> dict:
 @pytest.fixture(scope="module")
 def outputs(ingest, tmp_path_factory) -> tuple[Path, list]:
     out = tmp_path_factory.mktemp("retarget")
-    return out, run_retarget(ingest["root"], ingest["cal"], out, FAST)
+    return out, run_retarget_batch(ingest["root"], ingest["cal"], out, FAST)
 
 
 def _read(path: Path) -> tuple[pa.Table, dict]:
@@ -204,7 +205,7 @@ def test_robot_session(outputs, ingest):
 
 
 def test_rerun_is_byte_identical(outputs, ingest, tmp_path):
-    run_retarget(ingest["root"], ingest["cal"], tmp_path, FAST)
+    run_retarget_batch(ingest["root"], ingest["cal"], tmp_path, FAST)
     for sid in ("h1", "r1", "h2_dropped"):
         for name in ("facts.json", "trajectory.parquet"):
             a, b = outputs[0] / sid / name, tmp_path / sid / name
@@ -213,8 +214,17 @@ def test_rerun_is_byte_identical(outputs, ingest, tmp_path):
                 assert a.read_bytes() == b.read_bytes(), (sid, name)
 
 
+def test_single_session_run_matches_the_batch(outputs, ingest, tmp_path):
+    outcome = run_retarget(ingest["root"] / "h1", ingest["cal"], tmp_path / "h1", FAST)
+    assert outcome.status == "ok" and outcome.session_id == "h1"
+    for name in ("facts.json", "trajectory.parquet"):
+        assert (tmp_path / "h1" / name).read_bytes() == (outputs[0] / "h1" / name).read_bytes()
+    with pytest.raises(SessionError, match=r"no facts\.json"):
+        run_retarget(ingest["root"], ingest["cal"], tmp_path / "x", FAST)
+
+
 def test_calibration_problems_reject_human_sessions(ingest, tmp_path):
-    outcomes = run_retarget(ingest["root"], None, tmp_path / "none", FAST)
+    outcomes = run_retarget_batch(ingest["root"], None, tmp_path / "none", FAST)
     human = next(o for o in outcomes if o.session_id == "h1")
     assert human.status == "rejected" and "calibration" in human.reason
     assert next(o for o in outcomes if o.session_id == "r1").status == "ok"
@@ -222,7 +232,7 @@ def test_calibration_problems_reject_human_sessions(ingest, tmp_path):
     other.write_text(
         json.dumps({"session_id": "cal99", "vr_to_camera": VR_TO_CAMERA.tolist(), "passed": True})
     )
-    outcomes = run_retarget(ingest["root"], other, tmp_path / "other", FAST)
+    outcomes = run_retarget_batch(ingest["root"], other, tmp_path / "other", FAST)
     assert "cal01" in next(o for o in outcomes if o.session_id == "h1").reason
 
 
@@ -236,9 +246,9 @@ def test_cli(ingest, tmp_path):
         app,
         [
             "retarget",
-            str(ingest["root"]),
+            str(ingest["root"] / "h1"),
             "--out",
-            str(out),
+            str(out / "h1"),
             "--calibration",
             str(ingest["cal"]),
             "--params",
@@ -246,12 +256,12 @@ def test_cli(ingest, tmp_path):
         ],
     )
     assert result.exit_code == 0, result.output
-    assert "2/3 sessions ok" in result.output
+    assert "h1: ok" in result.output
     facts = json.loads((out / "h1" / "facts.json").read_text())
     assert facts["config"]["method"]["name"] == "dexpilot" and not facts["reachability"]["checked"]
     bad = tmp_path / "bad.yaml"
     bad.write_text("retarget:\n  method:\n    nmae: vector\n")
     result = CliRunner().invoke(
-        app, ["retarget", str(ingest["root"]), "--out", str(out), "--params", str(bad)]
+        app, ["retarget", str(ingest["root"] / "h1"), "--out", str(out / "h1"), "--params", str(bad)]
     )
     assert result.exit_code != 0 and "nmae" in result.output
