@@ -22,7 +22,9 @@ stages:
   calibrate:
     foreach: ${calibration}
     do:
-      cmd: motiontrans calibrate ${item.file} --out data/calibration/${key}.json --params params.yaml
+      cmd: >-
+        motiontrans calibrate ${item.file} --out data/calibration/${key}.json --params params.yaml
+        --record-failure
       deps:
         - ${item.file}
         - motiontrans/calibration

@@ -10,7 +10,8 @@ from pathlib import Path
 import typer
 
 from motiontrans.calibration import CalibrationConfig, CalibrationResult, calibrate, write_calibration
-from motiontrans.errors import MotionTransError
+from motiontrans.errors import MotionTransError, SessionError
+from motiontrans.io import write_json_atomic
 from stages.common import PARAMS_OPTION, fail, stage_config
 
 PARAMS_SECTION = "calibrate"
@@ -24,6 +25,21 @@ def run_calibrate(
     result = calibrate(session_path, config or CalibrationConfig())
     write_calibration(out_path, result)
     return result
+
+
+def write_failure_record(out_path: Path | str, session_path: Path | str, error: SessionError) -> None:
+    """The calibration JSON of a session that could not be calibrated at all: no transform."""
+    write_json_atomic(
+        out_path,
+        {
+            "session_id": error.session_id or Path(session_path).stem,
+            "source": Path(session_path).name,
+            "passed": False,
+            "vr_to_camera": None,
+            "failures": [error.one_line()],
+            "error_code": error.code,
+        },
+    )
 
 
 def summary_line(result: CalibrationResult) -> str:
@@ -42,6 +58,12 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(..., "--out", help="Calibration JSON to write."),
         params: Path | None = PARAMS_OPTION,
         strict: bool = typer.Option(False, "--strict", help="Exit 1 when the result misses its limits."),
+        record_failure: bool = typer.Option(
+            False,
+            "--record-failure",
+            help="When the session cannot be calibrated, write a failure record (passed: false) and exit 0, "
+            "so a DAG goes on and the human sessions that need it are rejected with the reason.",
+        ),
     ) -> None:
         """VR headset -> camera calibration (ChArUco + anchor): writes vr_to_camera and its quality.
 
@@ -51,6 +73,12 @@ def register(app: typer.Typer) -> None:
         """
         try:
             result = run_calibrate(session, out, stage_config(CalibrationConfig, params, PARAMS_SECTION))
+        except SessionError as exc:
+            if not record_failure:
+                raise fail(exc) from exc
+            write_failure_record(out, session, exc)
+            typer.echo(f"{exc.session_id or session.stem}: FAILED ({exc.one_line()}) -> {out}", err=True)
+            return
         except MotionTransError as exc:
             raise fail(exc) from exc
         typer.echo(f"{summary_line(result)} -> {out}")

@@ -124,8 +124,9 @@ def _retarget_frames(
     cal = pick_calibration(calibrations, str(ingest_facts.get("calibration_session_id") or ""))
     if isinstance(cal, str):
         return "rejected", cal, None, {}
-    if not cal.passed and not config.allow_failed_calibration:
-        return "rejected", f"calibration {cal.session_id!r} did not pass its quality limits", None, {}
+    if not cal.passed and (cal.vr_to_camera is None or not config.allow_failed_calibration):
+        why = f": {cal.failure}" if cal.failure else ""
+        return "rejected", f"calibration {cal.session_id!r} did not pass{why}", None, {}
     result = retarget_human(frames, cal, config, *models.get())
     return "ok", "", result.table, result.facts
 

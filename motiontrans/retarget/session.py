@@ -46,24 +46,29 @@ class Calibration:
     """What the retarget stage needs from a calibrate-stage result."""
 
     session_id: str
-    vr_to_camera: FloatArray  # T_camera_headset (4x4)
+    vr_to_camera: FloatArray | None  # T_camera_headset (4x4); None when calibration failed outright
     passed: bool
     source: str
+    failure: str = ""  # why the calibration did not pass (from its ``failures``)
 
 
 def load_calibration(path: Path | str) -> Calibration:
     path = Path(path)
     try:
         data = json.loads(path.read_text())
+        failure = "; ".join(str(f) for f in data.get("failures", []))
+        if data.get("vr_to_camera") is None and data.get("passed") is False:
+            # A failure record (``motiontrans calibrate --record-failure``): nothing to transform with.
+            return Calibration(str(data.get("session_id", "")), None, False, path.name, failure)
         T = np.asarray(data["vr_to_camera"], dtype=np.float64)
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise SessionError(path, f"not a readable calibration JSON ({exc})", code="bad_calibration") from None
     if T.shape != (4, 4) or not np.all(np.isfinite(T)) or not np.allclose(T[3], [0, 0, 0, 1]):
         raise SessionError(path, "vr_to_camera is not a 4x4 rigid transform", code="bad_calibration")
     R = T[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
         raise SessionError(path, "vr_to_camera rotation is not orthonormal", code="bad_calibration")
-    return Calibration(str(data.get("session_id", "")), T, bool(data.get("passed", True)), path.name)
+    return Calibration(str(data.get("session_id", "")), T, bool(data.get("passed", True)), path.name, failure)
 
 
 def load_calibrations(path: Path | str | None) -> dict[str, Calibration]:

@@ -265,3 +265,25 @@ def test_cli(ingest, tmp_path):
         app, ["retarget", str(ingest["root"] / "h1"), "--out", str(out / "h1"), "--params", str(bad)]
     )
     assert result.exit_code != 0 and "nmae" in result.output
+
+
+def test_calibration_failure_record_rejects_its_human_sessions(ingest, tmp_path):
+    """A calibration session with no visible board: `calibrate --record-failure` writes a failure
+    record and exits 0 (the DAG goes on); the human session is then rejected with the reason."""
+    from stages.cli import app
+    from tests.recording.factories import write_calibration
+
+    raw = write_calibration(tmp_path / "cal01.mcap").path
+    record = tmp_path / "cal01.json"
+    failed = CliRunner().invoke(app, ["calibrate", str(raw), "--out", str(record)])
+    assert failed.exit_code == 2 and not record.exists()  # plain run: a clear error, nothing written
+    result = CliRunner().invoke(app, ["calibrate", str(raw), "--out", str(record), "--record-failure"])
+    assert result.exit_code == 0, result.output
+    data = json.loads(record.read_text())
+    assert data["passed"] is False and data["vr_to_camera"] is None
+    assert data["error_code"] == "calibration_too_few_frames"
+    data["session_id"] = "cal01"  # the fixture's human session names calibration session cal01
+    record.write_text(json.dumps(data))
+    outcome = run_retarget(ingest["root"] / "h1", record, tmp_path / "h1", FAST)
+    assert outcome.status == "rejected"
+    assert "calibration 'cal01' did not pass" in outcome.reason and "too_few_frames" in outcome.reason
