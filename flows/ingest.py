@@ -1,0 +1,297 @@
+"""The ingestion flow: inbox -> validated raw store (or quarantine) -> index -> rebuild -> version.
+
+Composes :mod:`motiontrans.store` (moves, quarantine, lock, git/dvc) with the validator and the
+index writer; no transform logic lives here. One run, under the ingestion lock:
+
+1. remove temporaries a killed run left behind;
+2. list ``*.mcap`` in the inbox (a folder or any fsspec URL), copy each into the store folder
+   (task with retries), validate the copy;
+3. admit, calibration sessions first: good -> ``data/raw/sessions/<id>.mcap`` (never overwritten),
+   bad -> quarantine with ``<name>.reason.json``; human sessions whose calibration has not arrived
+   stay in the inbox; only then is the inbox copy deleted (task with retries);
+4. rewrite ``sessions.yaml``, ``dvc add`` the ingested store (DVC repos), run the rebuild
+   (``dvc repro`` by default; task with retries), commit ``sessions.yaml`` + ``dvc.lock`` (+ the
+   store's ``.dvc`` pointer) when they changed, and ``dvc push`` when a default remote is set.
+
+Step 4 runs whenever step 3 may have changed the store (a "pending" marker is written before the
+first admission and cleared after step 4), so a run killed anywhere is finished by the next one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from prefect import flow, get_run_logger, task
+from prefect.cache_policies import NO_CACHE
+
+from motiontrans import store as st
+
+DEFAULT_AUTHOR = "motiontrans ingest <ingest@motiontrans.invalid>"
+DEFAULT_REBUILD = "dvc repro"
+FLOW_NAME = "motiontrans-ingest"
+
+# Every task has side effects on disk: never cache (Prefect's default key includes inputs).
+_TASK = {"cache_policy": NO_CACHE}
+
+
+@task(name="scan-inbox", **_TASK)
+def scan_inbox(inbox: str, min_age_s: float) -> list[st.InboxEntry]:
+    fs, root = st.open_inbox(inbox)
+    return st.list_inbox(fs, root, min_age_s=min_age_s)
+
+
+@task(name="fetch", retries=3, retry_delay_seconds=10, **_TASK)
+def fetch(inbox: str, entry: st.InboxEntry, store_dir: Path) -> tuple[Path, str]:
+    """Copy one inbox file into a temp file in the store (transient I/O errors are retried)."""
+    fs, _ = st.open_inbox(inbox)
+    return st.fetch_entry(fs, entry, store_dir)
+
+
+@task(name="validate", **_TASK)
+def validate(path: Path) -> Any:
+    from motiontrans.recording import validate_file
+
+    return validate_file(path)
+
+
+@task(name="admit", **_TASK)
+def admit(
+    tmp: Path, sha256: str, result: Any, entry: st.InboxEntry, layout: st.StoreLayout, known: dict
+) -> st.Admission:
+    return st.admit(tmp, sha256, result, name=entry.name, source=entry.url, layout=layout, known=known)
+
+
+@task(name="remove-from-inbox", retries=3, retry_delay_seconds=10, **_TASK)
+def remove_from_inbox(inbox: str, entry: st.InboxEntry) -> None:
+    fs, _ = st.open_inbox(inbox)
+    st.remove_entry(fs, entry)
+
+
+@task(name="update-index", **_TASK)
+def update_index(layout: st.StoreLayout) -> dict[str, Any]:
+    """Rewrite the session index from the raw root; whether it changed and which ids it gained."""
+    from motiontrans.index import load_index, write_index
+
+    def ids(doc: dict[str, Any]) -> set[str]:
+        return set(doc["calibration"]) | set(doc["episodes"])
+
+    old = layout.index.read_bytes() if layout.index.exists() else b""
+    before = ids(load_index(layout.index)) if old else set()
+    after = ids(write_index(layout.raw_root, layout.index))
+    return {
+        "changed": layout.index.read_bytes() != old,
+        "added": sorted(after - before),
+        "sessions": len(after),
+    }
+
+
+@task(name="track-raw-store", **_TASK)
+def track_raw_store(layout: st.StoreLayout) -> list[str]:
+    return st.dvc_track(layout.repo, layout.store)
+
+
+@task(name="rebuild", retries=2, retry_delay_seconds=30, **_TASK)
+def rebuild(repo: Path, command: str, timeout_s: float | None) -> str:
+    """The dataset rebuild (``dvc repro``) in the repository root; its output's last lines."""
+    done = st.run_command(command, repo, timeout_s=timeout_s)
+    return "\n".join((done.stdout + done.stderr).strip().splitlines()[-20:])
+
+
+@task(name="commit-version", **_TASK)
+def commit_version(repo: Path, paths: list[str], message: str, author: str) -> str | None:
+    return st.git_commit_paths(repo, paths, message, author)
+
+
+@task(name="push-artifacts", retries=3, retry_delay_seconds=10, **_TASK)
+def push_artifacts(repo: Path, remote: str) -> None:
+    st.dvc_push(repo, remote)
+
+
+@flow(name=FLOW_NAME)
+def ingest_inbox(
+    inbox: str,
+    repo: str = ".",
+    store: str | None = None,
+    quarantine: str | None = None,
+    index: str | None = None,
+    rebuild_command: str = DEFAULT_REBUILD,
+    rebuild_timeout_s: float | None = None,
+    min_age_s: float = 10.0,
+    commit: bool = True,
+    author: str = DEFAULT_AUTHOR,
+    push: bool = True,
+    track_raw: bool = True,
+    lock_timeout_s: float = 30.0,
+    retry_delay_s: float = 10.0,
+) -> dict[str, Any]:
+    """Ingest every recording in ``inbox`` into the repository ``repo``; a summary dict.
+
+    Paths other than ``inbox`` are relative to ``repo``; defaults: store ``data/raw/sessions``,
+    quarantine ``data/quarantine``, index ``sessions.yaml``. ``rebuild_command`` "" skips the
+    rebuild. Returns ``{"skipped": reason}`` when another ingestion holds the lock. Raises
+    :class:`~motiontrans.store.StoreError` at the end (after finishing everything else) when a
+    recording conflicted with a stored session, so the run shows as failed.
+    """
+    logger = get_run_logger()
+    layout = st.StoreLayout.for_repo(repo, store=store, quarantine=quarantine, index=index)
+    try:
+        with st.ingest_lock(layout, lock_timeout_s):
+            summary = _ingest_locked(
+                inbox,
+                layout,
+                rebuild_command=rebuild_command,
+                rebuild_timeout_s=rebuild_timeout_s,
+                min_age_s=min_age_s,
+                commit=commit,
+                author=author,
+                push=push,
+                track_raw=track_raw,
+                retry_delay_s=retry_delay_s,
+            )
+    except st.StoreBusyError as exc:
+        logger.warning("skipped: %s", exc)
+        return {"skipped": str(exc)}
+    if summary["conflict"]:
+        names = ", ".join(f"{a['name']} ({a['reason']})" for a in summary["conflict"])
+        raise st.StoreError(f"{len(summary['conflict'])} recording(s) conflict with the store: {names}")
+    return summary
+
+
+def _ingest_locked(
+    inbox: str,
+    layout: st.StoreLayout,
+    *,
+    rebuild_command: str,
+    rebuild_timeout_s: float | None,
+    min_age_s: float,
+    commit: bool,
+    author: str,
+    push: bool,
+    track_raw: bool,
+    retry_delay_s: float,
+) -> dict[str, Any]:
+    logger = get_run_logger()
+    for folder in (layout.store, layout.quarantine):
+        for path in st.clean_temporaries(folder):
+            logger.info("removed a temporary left by an interrupted run: %s", path)
+    layout.store.mkdir(parents=True, exist_ok=True)
+    summary: dict[str, Any] = {
+        o: [] for o in (st.ADDED, st.PRESENT, st.QUARANTINED, st.CONFLICT, st.DEFERRED)
+    }
+    summary.update(failed=[], index=None, rebuilt=False, commit=None, pushed=None)
+
+    entries = scan_inbox(inbox, min_age_s)
+    logger.info("inbox %s: %d recording(s)", inbox, len(entries))
+    fetch_retrying = fetch.with_options(retry_delay_seconds=retry_delay_s)
+    fetched = []
+    for entry in entries:
+        state = fetch_retrying(inbox, entry, layout.store, return_state=True)
+        if state.is_failed():
+            summary["failed"].append({"name": entry.name, "source": entry.url, "reason": str(state.message)})
+            logger.error("could not copy %s; it stays in the inbox: %s", entry.url, state.message)
+            continue
+        tmp, sha = state.result()
+        fetched.append((entry, tmp, sha, validate(tmp)))
+
+    was_pending = st.is_pending(layout)  # a previous run stopped before publishing
+    if fetched:
+        st.mark_pending(layout)  # from here on the store may be ahead of index/dataset/commit
+    known = st.known_sessions(layout)
+    remove_retrying = remove_from_inbox.with_options(retry_delay_seconds=retry_delay_s)
+    for entry, tmp, sha, result in sorted(fetched, key=lambda f: st.admission_order(f[3].kind, f[0].name)):
+        admission = admit(tmp, sha, result, entry, layout, known)
+        known = st.remember(known, admission)
+        summary[admission.outcome].append(admission.to_dict())
+        log = (
+            logger.warning if admission.outcome in (st.QUARANTINED, st.CONFLICT, st.DEFERRED) else logger.info
+        )
+        log("%s: %s %s %s", entry.name, admission.outcome, admission.path, admission.reason)
+        if admission.done:
+            removed = remove_retrying(inbox, entry, return_state=True)
+            if removed.is_failed():  # stays in the inbox; the next run finds it stored: a no-op
+                summary["failed"].append(
+                    {"name": entry.name, "source": entry.url, "reason": str(removed.message)}
+                )
+                logger.error("could not delete %s from the inbox: %s", entry.url, removed.message)
+
+    if not was_pending and all(a["outcome"] == st.DEFERRED for a in _admissions(summary)):
+        st.clear_pending(layout)  # only deferrals: nothing to publish
+    if st.is_pending(layout):
+        _publish(
+            layout,
+            summary,
+            rebuild_command,
+            rebuild_timeout_s,
+            commit,
+            author,
+            push,
+            track_raw,
+            retry_delay_s,
+        )
+        st.clear_pending(layout)
+    return summary
+
+
+def _admissions(summary: dict[str, Any]) -> list[dict[str, str]]:
+    return [a for o in (st.ADDED, st.PRESENT, st.QUARANTINED, st.CONFLICT, st.DEFERRED) for a in summary[o]]
+
+
+def _publish(
+    layout: st.StoreLayout,
+    summary: dict[str, Any],
+    rebuild_command: str,
+    rebuild_timeout_s: float | None,
+    commit: bool,
+    author: str,
+    push: bool,
+    track_raw: bool,
+    retry_delay_s: float,
+) -> None:
+    """Index, rebuild, commit, push: idempotent, so a rerun after a crash simply repeats it."""
+    logger = get_run_logger()
+    summary["index"] = update_index(layout)
+    dvc_repo = st.is_dvc_repo(layout.repo)
+    paths = [layout.rel(layout.index), "dvc.lock"]
+    if track_raw and dvc_repo and any(layout.store.glob(f"*{st.SESSION_SUFFIX}")):
+        paths += track_raw_store(layout)
+    if rebuild_command.strip():
+        rebuild.with_options(retry_delay_seconds=max(retry_delay_s, 0))(
+            layout.repo, rebuild_command, rebuild_timeout_s
+        )
+        summary["rebuilt"] = True
+    if commit and st.is_git_repo(layout.repo):
+        added = summary["index"]["added"]
+        message = f"Ingest: {summary['index']['sessions']} session(s) in {layout.rel(layout.index)}"
+        if added:
+            message += "\n\nAdded: " + ", ".join(added)
+        summary["commit"] = commit_version(layout.repo, paths, message, author)
+        logger.info("versioned state: %s", summary["commit"] or "unchanged, no commit")
+    if push and dvc_repo:
+        remote = st.dvc_default_remote(layout.repo)
+        if remote:
+            push_artifacts.with_options(retry_delay_seconds=retry_delay_s)(layout.repo, remote)
+            summary["pushed"] = remote
+
+
+def serve(
+    inbox: str,
+    *,
+    interval_s: float = 600.0,
+    name: str = "scheduled-ingest",
+    **parameters: Any,
+) -> None:
+    """Serve :func:`ingest_inbox` on an interval schedule against the configured Prefect server.
+
+    Blocks until interrupted. The flow is registered by module path (``flows.ingest``) so the
+    runner can load it from any working directory.
+    """
+    from prefect.types.entrypoint import EntrypointType
+
+    ingest_inbox.serve(
+        name=name,
+        interval=interval_s,
+        parameters={"inbox": inbox, **parameters},
+        limit=1,
+        entrypoint_type=EntrypointType.MODULE_PATH,
+    )
