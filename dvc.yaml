@@ -127,3 +127,21 @@ stages:
           cache: false
       - data/report/quality.png:
           cache: false
+
+  # The shards as the loader sees them under the `loader` section: the data ablations' effect.
+  dataset_view:
+    cmd: motiontrans dataset-view --dataset data/dataset --out data/training_view --params params.yaml
+    deps:
+      - data/dataset
+      - motiontrans/dataset/loader.py
+      - motiontrans/dataset/poses.py
+      - motiontrans/dataset/normalize.py
+      - motiontrans/dataset/view.py
+    params:
+      - loader
+    metrics:
+      - data/training_view/metrics.json:
+          cache: false
+    plots:
+      - data/training_view/actions.png:
+          cache: false

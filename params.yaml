@@ -76,3 +76,18 @@ shards:
 report:
   max_points: 20000
   dpi: 110
+
+loader:                             # the training view (and, later, the training stage's loader)
+  proprio_horizon: 2                # T_P
+  action_horizon: 16                # T_A
+  action_start: 1
+  image_history: 1
+  pose: relative                    # relative (paper) | absolute (ablation "w/ Abs Pose")
+  normalizer: minmax                # minmax (reference code) | zscore (paper text) | identity
+  normalize_rot6d: false
+  stats_scope: unified              # unified (paper) | per_embodiment (ablation "w/ ED-Norm")
+  stats_source: shards              # shards | selection (recompute over the chosen episodes)
+  tasks: []                         # train on these tasks only (empty: all)
+  embodiments: [human, robot]       # [human] / [robot]: human-only / robot-only
+  cotrain_alpha: 0.5                # robot share a; null: |D_h| / (|D_h| + |D_r|)
+  cotrain_weighting: episode_count  # episode_count (reference) | episode_spread | uniform

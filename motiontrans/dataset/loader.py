@@ -323,40 +323,48 @@ class ShardDataset(Dataset):
             return {key: value[0] for key, value in batch.items()}
         return self.get_batch(np.asarray(index, dtype=np.int64))
 
-    def get_batch(self, idx: NDArray[np.int64]) -> dict[str, torch.Tensor]:
+    def _rows(self, idx: NDArray[np.int64]) -> NDArray[np.int64]:
         n = len(self)
         if np.any(idx < -n) or np.any(idx >= n):
             raise IndexError("sample index out of range")
-        idx = np.where(idx < 0, idx + n, idx)
+        return np.where(idx < 0, idx + n, idx)
+
+    def get_lowdim(self, idx: NDArray[np.int64]) -> dict[str, NDArray]:
+        """Everything of a batch but the images, as numpy (cheap: no JPEG decoding)."""
+        idx = self._rows(np.asarray(idx, dtype=np.int64))
         rows = self.sample_rows[idx]
         lo, hi = self.sample_episode_start[idx], self.sample_episode_end[idx]
         hist, hist_pad = window_indices(rows, lo, hi, self._hist_off)
         act, act_pad = window_indices(rows, lo, hi, self._act_off)
-        img, img_pad = window_indices(rows, lo, hi, self._img_off)
         rep = self._represent(
             PoseInputs(self.T[rows], self.T[hist], self.hand[hist], self.T[act], self.hand[act])
         )
         embodiment = self.sample_embodiment[idx]
-        proprio = self.proprio_normalizer.normalize(rep.proprio, embodiment)
-        action = self.action_normalizer.normalize(rep.action, embodiment)
+        return {
+            "proprio": self.proprio_normalizer.normalize(rep.proprio, embodiment).astype(np.float32),
+            "proprio_is_pad": hist_pad,
+            "action": self.action_normalizer.normalize(rep.action, embodiment).astype(np.float32),
+            "action_is_pad": act_pad,
+            "task_index": self.sample_task[idx],
+            "embodiment": embodiment,
+            "weight": self.sample_weight[idx],
+            "index": rows,
+            "episode_index": self.sample_episode[idx],
+        }
+
+    def get_batch(self, idx: NDArray[np.int64]) -> dict[str, torch.Tensor]:
+        idx = self._rows(np.asarray(idx, dtype=np.int64))
+        rows = self.sample_rows[idx]
+        lo, hi = self.sample_episode_start[idx], self.sample_episode_end[idx]
+        img, img_pad = window_indices(rows, lo, hi, self._img_off)
         images = self._buffers.take((len(idx), len(self._img_off), *self.image_shape))
         image_tensor = torch.from_numpy(images)
         for b, frame_rows in enumerate(img.tolist()):
             for i, row in enumerate(frame_rows):
                 decode_rgb_into(self.images.get(row), images[b, i])
-        return {
-            "image": image_tensor.permute(0, 1, 4, 2, 3),
-            "image_is_pad": torch.from_numpy(img_pad),
-            "proprio": torch.from_numpy(proprio.astype(np.float32)),
-            "proprio_is_pad": torch.from_numpy(hist_pad),
-            "action": torch.from_numpy(action.astype(np.float32)),
-            "action_is_pad": torch.from_numpy(act_pad),
-            "task_index": torch.from_numpy(self.sample_task[idx]),
-            "embodiment": torch.from_numpy(embodiment),
-            "weight": torch.from_numpy(self.sample_weight[idx]),
-            "index": torch.from_numpy(rows),
-            "episode_index": torch.from_numpy(self.sample_episode[idx]),
-        }
+        lowdim = {key: torch.from_numpy(value) for key, value in self.get_lowdim(idx).items()}
+        image = image_tensor.permute(0, 1, 4, 2, 3)
+        return {"image": image, "image_is_pad": torch.from_numpy(img_pad), **lowdim}
 
 
 def _worker_init(_: int) -> None:
