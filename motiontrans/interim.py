@@ -74,10 +74,10 @@ ROBOT_FRAMES_SCHEMA = pa.schema(
         pa.field("franka_q", _f64(7), nullable=False),
         pa.field("flange_position", _f64(3), nullable=False),  # T_base_flange
         pa.field("flange_quat_xyzw", _f64(4), nullable=False),
-        pa.field("hand_joints", _f64(6), nullable=False),  # HAND_JOINT_ORDER, rad
+        pa.field("hand_joints", _f64(6), nullable=False),  # HAND_JOINT_ORDER, hardware rad (as recorded)
         pa.field("action_flange_position", _f64(3), nullable=False),  # commanded T_base_flange
         pa.field("action_flange_quat_xyzw", _f64(4), nullable=False),
-        pa.field("action_hand_joints", _f64(6), nullable=False),
+        pa.field("action_hand_joints", _f64(6), nullable=False),  # hardware rad (as recorded)
     ],
     metadata={"interim_format_version": str(INTERIM_FORMAT_VERSION), "session_kind": "robot"},
 )

@@ -38,3 +38,17 @@ def test_atomic_dir_swaps_and_keeps_old_on_error(tmp_path: Path) -> None:
         raise RuntimeError("crash")
     assert (target / "f").read_text() == "1"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["session"]
+
+
+def test_artifacts_get_the_umask_mode(tmp_path: Path) -> None:
+    import os
+
+    mask = os.umask(0o022)
+    try:
+        write_json_atomic(tmp_path / "a.json", {})
+        with atomic_dir(tmp_path / "d") as tmp:
+            (tmp / "f").write_text("x")
+    finally:
+        os.umask(mask)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "d").stat().st_mode & 0o777 == 0o755

@@ -36,6 +36,7 @@ from motiontrans.retarget.frames import human_hand_in_camera, robot_hand_base_in
 from motiontrans.retarget.reach import Reachability, check_reachability
 from motiontrans.retarget.retargeter import HandRetargeter
 from motiontrans.robots import params as P
+from motiontrans.robots.hand_units import model_q_from_hardware_rad
 from motiontrans.robots.kinematics import FrankaKinematics
 
 RETARGET_FACTS_FORMAT = "motiontrans.retarget.facts"
@@ -287,7 +288,8 @@ def retarget_robot(frames: pa.Table, T_base_camera: ArrayLike) -> SessionRetarge
             _column(frames, "flange_position", 3), _column(frames, "flange_quat_xyzw", 4)
         )
         T_cam_hb = robot_hand_base_in_camera(T_base_flange, T_bc)
-        q = _column(frames, "hand_joints", 6)
+        # Recorded in the hand's hardware radians; the pipeline uses the model's joint angles.
+        q = model_q_from_hardware_rad(_column(frames, "hand_joints", 6))
     else:
         T_cam_hb, q = np.zeros((0, 4, 4)), np.zeros((0, 6))
     if not (np.all(np.isfinite(T_cam_hb)) and np.all(np.isfinite(q))):

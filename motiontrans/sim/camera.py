@@ -36,7 +36,7 @@ class CameraIntrinsics:
         return cls(width, height, 527.0 * scale_x, 527.0 * scale_y, (width - 1) / 2.0, (height - 1) / 2.0)
 
     @property
-    def K(self) -> FloatArray:
+    def K(self) -> FloatArray:  # noqa: N802 - the conventional name of the intrinsic matrix
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
     @property
@@ -49,7 +49,9 @@ class CameraIntrinsics:
             "resolution": f"{self.width} {self.height}",
             "focalpixel": f"{self.fx:.6f} {self.fy:.6f}",
             # MuJoCo measures the principal point from the image centre, in pixels.
-            "principalpixel": f"{self.cx - (self.width - 1) / 2.0:.6f} {self.cy - (self.height - 1) / 2.0:.6f}",
+            "principalpixel": (
+                f"{self.cx - (self.width - 1) / 2.0:.6f} {self.cy - (self.height - 1) / 2.0:.6f}"
+            ),
             "sensorsize": f"{self.width * 1e-6:.9f} {self.height * 1e-6:.9f}",
         }
 
@@ -64,3 +66,34 @@ def opencv_pose_to_mujoco(T_world_cam_cv: FloatArray) -> FloatArray:
 def mujoco_pose_to_opencv(T_world_cam_mj: FloatArray) -> FloatArray:
     """Inverse of :func:`opencv_pose_to_mujoco`."""
     return opencv_pose_to_mujoco(T_world_cam_mj)
+
+
+def look_at_opencv(
+    eye: FloatArray, target: FloatArray, up: FloatArray | None = None, roll_rad: float = 0.0
+) -> FloatArray:
+    """World pose (4x4) of an OpenCV optical frame at ``eye`` looking at ``target`` (image "up" as
+    close to ``up`` as possible, default +z), rolled by ``roll_rad`` about the optical axis."""
+    eye = np.asarray(eye, dtype=np.float64)
+    z = np.asarray(target, dtype=np.float64) - eye
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=np.float64))
+    norm = np.linalg.norm(x)
+    if norm < 1e-9:
+        raise ValueError("look_at: the viewing direction is parallel to up")
+    x /= norm
+    y = np.cross(z, x)
+    c, s = math.cos(roll_rad), math.sin(roll_rad)
+    R = np.stack([x, y, z], axis=1) @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = eye
+    return T
+
+
+def project(K: FloatArray, T_world_camera: FloatArray, points_world: FloatArray) -> FloatArray:
+    """Pixel coordinates (N, 2) of world points through an OpenCV camera (no distortion)."""
+    pts = np.atleast_2d(np.asarray(points_world, dtype=np.float64))
+    R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
+    cam = (pts - t) @ R
+    uvw = cam @ np.asarray(K).T
+    return uvw[:, :2] / uvw[:, 2:3]

@@ -21,6 +21,7 @@ from motiontrans.human.keypoints import stabilised_wrist_frame
 from motiontrans.interim import HUMAN_FRAMES_SCHEMA, ROBOT_FRAMES_SCHEMA, TRAJECTORY_SCHEMA
 from motiontrans.retarget.config import ReachabilityConfig, RetargetConfig
 from motiontrans.robots import params as P
+from motiontrans.robots.hand_units import hardware_rad_from_model_q, model_q_from_hardware_rad
 from motiontrans.robots.kinematics import FrankaKinematics
 from motiontrans.sim.headset import nominal_mount
 from stages.retarget import run_retarget, run_retarget_batch
@@ -102,7 +103,8 @@ def robot_frames(n: int) -> tuple[pa.Table, np.ndarray, np.ndarray]:
     )
     T = np.stack([kin.flange_pose(qq) for qq in q])
     quat = Rotation.from_matrix(T[:, :3, :3]).as_quat()
-    hand = np.linspace(0.0, 1.0, n)[:, None] * np.array(P.HAND_JOINT_UPPER)
+    # Recorded like the real hand reports them: hardware radians (servo map).
+    hand = hardware_rad_from_model_q(np.linspace(0.0, 1.0, n)[:, None] * np.array(P.HAND_JOINT_UPPER))
     S = ROBOT_FRAMES_SCHEMA
     cols = {
         **_timeline(n),
@@ -198,7 +200,9 @@ def test_robot_session(outputs, ingest):
         T = np.linalg.inv(T_BASE_CAMERA) @ ingest["T_bf"][t] @ P.T_FLANGE_HANDBASE
         np.testing.assert_allclose(pos[t], T[:3, 3], atol=1e-9)
         np.testing.assert_allclose(Rotation.from_quat(quat[t]).as_matrix(), T[:3, :3], atol=1e-9)
-    np.testing.assert_allclose(np.array(table.column("hand_joints").to_pylist()), ingest["hand"], atol=0)
+    q = np.array(table.column("hand_joints").to_pylist())
+    np.testing.assert_allclose(q, model_q_from_hardware_rad(ingest["hand"]), atol=1e-12)
+    np.testing.assert_allclose(q[0], np.zeros(6), atol=1e-12)  # the open hand is the model's zero
     assert np.all(np.array(table.column("retarget_residual")) == 0.0)
     assert np.all(np.array(table.column("reachable")))
     assert facts["unreachable_share"] == 0.0
