@@ -11,6 +11,8 @@ export PYOPENGL_PLATFORM ?= egl
 export DVC_NO_ANALYTICS := 1
 export PREFECT_SERVER_ANALYTICS_ENABLED := false
 export PREFECT_HOME ?= $(CURDIR)/.prefect
+# dvc.yaml's stage commands call `motiontrans` from the project's environment.
+export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 
 .PHONY: venv demo test lint clean-venv
 
@@ -24,8 +26,13 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q -e '.[dev]'
 	@touch $(STAMP)
 
+# The main job on the embedded default: generate the simulated sessions (DVC stage `synth`, cached),
+# refresh the session index, then rebuild everything downstream (`dvc repro`).
 demo: $(STAMP)
-	$(BIN)/motiontrans demo
+	$(BIN)/dvc repro synth
+	$(BIN)/motiontrans index data/raw --out sessions.yaml
+	$(BIN)/dvc repro
+	@echo "dataset: data/dataset   report: data/report/report.md   training view: data/training_view/metrics.json"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

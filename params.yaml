@@ -1,6 +1,31 @@
 # One section per stage, mapped one-to-one onto that stage's frozen config dataclass
 # (stages/<stage>.py: CONFIG_CLASS); unknown keys are an error. Defaults follow the paper.
 
+synth:                              # the embedded default: simulated sessions (data/raw/sim)
+  tasks:                            # the mechanism-study set + two non-pick-place tasks per side
+    - bread_bucket                  # human, bucket 15.3 cm
+    - banana_plate                  # human
+    - toy_bear_box                  # human
+    - press_stapler                 # human, press
+    - close_laptop                  # human, press
+    - bread_pad                     # robot, pad 0.3 cm
+    - bread_platform                # robot, platform 20.7 cm
+    - mango_bowl                    # robot
+    - capybara_ppad                 # robot
+    - press_mouse                   # robot, press
+    - push_cube                     # robot, push
+  episodes: 2                       # sessions per task
+  scene: mixed                      # a scene name, or mixed (each robot episode / human mount draws one)
+  seed: 0
+  width: 1280                       # ZED2 HD720
+  height: 720
+  anchor_noise_mm: 3.0              # calibration anchor placement noise (per axis, in the table plane)
+  takes_per_mount: 5                # human takes sharing one headset mount + calibration session
+  calibration_frames: 10
+  abandon_share: 0.0                # share of takes the operator abandons
+  distractor_share: null            # null: the scene's own clutter
+  jpeg_quality: 90
+
 calibrate:                          # VR headset -> camera (ChArUco + anchor block)
   min_frames: 3                     # board must be found in at least this many frames
   min_corners: 6                    # ChArUco corners per frame for a pose

@@ -20,9 +20,11 @@ import typer
 
 from motiontrans.config import from_mapping, to_mapping
 from motiontrans.errors import ConfigError, MotionTransError
+from motiontrans.sim.synth import SynthConfig
 from stages.common import PARAMS_OPTION, fail, stage_config
 
 PARAMS_SECTION = "synth"
+CONFIG_CLASS = SynthConfig
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -34,7 +36,6 @@ def _size(text: str) -> tuple[int, int]:
 
 def build_config(params: Path | None, overrides: dict[str, Any]):
     """The stage config: the params section (or defaults) with the given overrides, re-validated."""
-    from motiontrans.sim.synth import SynthConfig
 
     base = to_mapping(stage_config(SynthConfig, params, PARAMS_SECTION))
     base.update({k: v for k, v in overrides.items() if v is not None})
