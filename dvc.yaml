@@ -96,7 +96,12 @@ stages:
     cmd: motiontrans shards --prepared data/prepared --out data/dataset --params params.yaml
     deps:
       - data/prepared
-      - motiontrans/dataset
+      - motiontrans/dataset/shards.py
+      - motiontrans/dataset/stats.py
+      - motiontrans/dataset/imagestore.py
+      - motiontrans/dataset/poses.py
+      - motiontrans/dataset/prepare.py
+      - motiontrans/dataset/schema.py
     params:
       - shards
     outs:
@@ -119,14 +124,14 @@ stages:
       - data/report/sessions.csv
     metrics:
       - data/report/metrics.json:
-          cache: false
+          cache: true
     plots:
       - data/report/wrist_coverage.png:
-          cache: false
+          cache: true
       - data/report/episodes_per_task.png:
-          cache: false
+          cache: true
       - data/report/quality.png:
-          cache: false
+          cache: true
 
   # The shards as the loader sees them under the `loader` section: the data ablations' effect.
   dataset_view:
@@ -139,9 +144,11 @@ stages:
       - motiontrans/dataset/view.py
     params:
       - loader
+    outs:
+      - data/training_view/actions.json
     metrics:
       - data/training_view/metrics.json:
-          cache: false
+          cache: true
     plots:
       - data/training_view/actions.png:
-          cache: false
+          cache: true

@@ -77,6 +77,18 @@ def summarise(dataset: ShardDataset) -> tuple[dict[str, Any], np.ndarray, np.nda
     return metrics, human, robot
 
 
+def action_distributions(human: np.ndarray, robot: np.ndarray) -> dict[str, Any]:
+    """Per-dimension mean and std of the normalised actions of each source."""
+    out: dict[str, Any] = {}
+    for name, acts in (("human", human), ("robot", robot)):
+        if len(acts):
+            out[name] = {
+                "mean": dict(zip(STATE_NAMES, np.round(acts.mean(0), 5).tolist(), strict=True)),
+                "std": dict(zip(STATE_NAMES, np.round(acts.std(0), 5).tolist(), strict=True)),
+            }
+    return out
+
+
 def _plot(human: np.ndarray, robot: np.ndarray, path: Path, title: str) -> None:
     import matplotlib
 
@@ -107,10 +119,12 @@ def _plot(human: np.ndarray, robot: np.ndarray, path: Path, title: str) -> None:
 
 
 def build_view(dataset_dir: Path, out_dir: Path, config: LoaderConfig) -> dict[str, Any]:
-    """Write ``metrics.json`` and ``actions.png`` (normalised actions, human vs robot) atomically."""
+    """Write ``metrics.json`` (the figures ``dvc exp show`` compares), ``actions.json`` (per-dimension
+    action statistics) and ``actions.png`` (normalised actions, human vs robot) atomically."""
     metrics, human, robot = summarise(ShardDataset(dataset_dir, config))
     with atomic_dir(out_dir) as tmp:
         write_json_atomic(tmp / "metrics.json", metrics)
+        write_json_atomic(tmp / "actions.json", action_distributions(human, robot))
         title = f"normalised actions ({config.pose} pose, {config.normalizer}, {config.stats_scope} stats)"
         _plot(human, robot, tmp / "actions.png", title)
     return metrics
