@@ -384,10 +384,13 @@ def make_dataloader(
     prefetch_factor: int | None = 4,
     persistent_workers: bool = False,
     num_samples: int | None = None,
+    multiprocessing_context: str | None = "forkserver",
 ) -> DataLoader:
     """A DataLoader whose workers build whole batches (``dataset[list_of_indices]``).
 
     ``num_samples`` (shuffled loaders only) sets the samples per pass, e.g. more than one epoch.
+    Workers start from a forkserver by default: forking a process that already runs threads (zarr's
+    event loop, a Prefect client, torch's pools) can deadlock a worker on an inherited lock.
     """
     generator = torch.Generator().manual_seed(seed)
     if shuffle:
@@ -402,6 +405,7 @@ def make_dataloader(
         worker_init_fn=_worker_init if num_workers else None,
         prefetch_factor=prefetch_factor if num_workers else None,
         persistent_workers=persistent_workers and num_workers > 0,
+        multiprocessing_context=multiprocessing_context if num_workers else None,
     )
 
 
