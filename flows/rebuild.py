@@ -67,6 +67,14 @@ def reproduce(repo: Path, command: str) -> str:
     return "\n".join((done.stdout + done.stderr).strip().splitlines()[-20:])
 
 
+def _failure_message(future: Any) -> str:
+    """The failed job's own error (the state's message can still be empty when it is read)."""
+    error = future.state.result(raise_on_failure=False)
+    if isinstance(error, BaseException):
+        return str(error)
+    return str(future.state.message or "")
+
+
 @flow(name="per-session-stages")
 def run_session_stages(jobs: list[st.StageJob]) -> dict[str, Any]:
     """Submit every job once its upstream jobs are submitted; wait for all; report per job.
@@ -89,7 +97,7 @@ def run_session_stages(jobs: list[st.StageJob]) -> dict[str, Any]:
         if not_done & set(job.upstream):
             skipped.append(job.address)  # never ran: something it needs failed
         else:
-            failed.append({"address": job.address, "state": state.name, "message": str(state.message or "")})
+            failed.append({"address": job.address, "state": state.name, "message": _failure_message(future)})
     return {"done": done, "failed": failed, "skipped": skipped}
 
 

@@ -31,21 +31,23 @@ from motiontrans.dataset.schema import (
     PREPARED_IMAGES_SCHEMA,
 )
 from motiontrans.errors import SessionError
-from motiontrans.interim import FACTS_FILE, IMAGES_FILE, TRAJECTORY_FILE
+from motiontrans.interim import FACTS_FILE, IMAGES_FILE, INGEST_FACT_KEYS, TRAJECTORY_FILE
 from motiontrans.io import atomic_dir, write_json_atomic
 
-REQUIRED_FACTS: tuple[str, ...] = (
-    "session_id",
-    "session_kind",
-    "task_name",
-    "task_prompt",
-    "scene",
-    "source_file",
-    "source_sha256",
-    "image_width",
-    "image_height",
-    "camera_fps",
-    "n_frames",
+# The ingest facts prepare relies on (all declared in the interim format).
+REQUIRED_FACTS: tuple[str, ...] = tuple(
+    key
+    for key in INGEST_FACT_KEYS
+    if key
+    not in (
+        "interim_format_version",
+        "camera_K",
+        "status",
+        "reason",
+        "counts",
+        "calibration_session_id",
+        "T_base_camera",
+    )
 )
 
 # Parquet writer settings shared by every table we write: fixed, so reruns give the same bytes.

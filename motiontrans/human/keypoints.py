@@ -14,20 +14,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from motiontrans.geometry import FloatArray
+from motiontrans.recording.schema import OPENXR_HAND_JOINTS
 
-OPENXR_JOINT_NAMES: tuple[str, ...] = (
-    "palm",
-    "wrist",
-    "thumb_metacarpal",
-    "thumb_proximal",
-    "thumb_distal",
-    "thumb_tip",
-    *(
-        f"{f}_{b}"
-        for f in ("index", "middle", "ring", "little")
-        for b in ("metacarpal", "proximal", "intermediate", "distal", "tip")
-    ),
-)
+# The joint order is the recording format's (declared once, in the schema).
+OPENXR_JOINT_NAMES: tuple[str, ...] = OPENXR_HAND_JOINTS
 NUM_OPENXR_JOINTS = 26
 OPENXR_INDEX: dict[str, int] = {n: i for i, n in enumerate(OPENXR_JOINT_NAMES)}
 
