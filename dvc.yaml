@@ -14,6 +14,9 @@ stages:
       - motiontrans/robots
       - motiontrans/human
       - motiontrans/recording
+      - motiontrans/geometry.py
+      - motiontrans/io.py
+      - stages/synth.py
     params:
       - synth
     outs:
@@ -28,6 +31,9 @@ stages:
       deps:
         - ${item.file}
         - motiontrans/calibration
+        - motiontrans/recording
+        - motiontrans/geometry.py
+        - stages/calibrate.py
       params:
         - calibrate
       outs:
@@ -40,6 +46,10 @@ stages:
       deps:
         - ${item.file}
         - motiontrans/ingest
+        - motiontrans/recording
+        - motiontrans/interim.py
+        - motiontrans/geometry.py
+        - stages/ingest.py
       params:
         - ingest
       outs:
@@ -56,6 +66,11 @@ stages:
         - data/calibration/${item.calibration}.json
         - motiontrans/retarget
         - motiontrans/robots
+        - motiontrans/human
+        - motiontrans/sim/scenes.py
+        - motiontrans/interim.py
+        - motiontrans/geometry.py
+        - stages/retarget.py
       params:
         - retarget
       outs:
@@ -69,6 +84,9 @@ stages:
         - data/ingest/${key}
         - motiontrans/retarget
         - motiontrans/robots
+        - motiontrans/interim.py
+        - motiontrans/geometry.py
+        - stages/retarget.py
       params:
         - retarget
       outs:
@@ -87,6 +105,9 @@ stages:
         - motiontrans/dataset/timeline.py
         - motiontrans/dataset/images.py
         - motiontrans/dataset/schema.py
+        - motiontrans/interim.py
+        - motiontrans/geometry.py
+        - stages/prepare.py
       params:
         - prepare
       outs:
@@ -102,6 +123,7 @@ stages:
       - motiontrans/dataset/poses.py
       - motiontrans/dataset/prepare.py
       - motiontrans/dataset/schema.py
+      - stages/shards.py
     params:
       - shards
     outs:
@@ -117,6 +139,9 @@ stages:
       - data/calibration
       - data/dataset
       - motiontrans/report.py
+      - motiontrans/dataset/schema.py
+      - motiontrans/interim.py
+      - stages/report.py
     params:
       - report
     outs:
@@ -142,6 +167,11 @@ stages:
       - motiontrans/dataset/poses.py
       - motiontrans/dataset/normalize.py
       - motiontrans/dataset/view.py
+      - motiontrans/dataset/imagestore.py
+      - motiontrans/dataset/images.py
+      - motiontrans/dataset/schema.py
+      - motiontrans/dataset/stats.py
+      - stages/dataset_view.py
     params:
       - loader
     outs:

@@ -74,3 +74,9 @@ def atomic_dir(path: Path | str) -> Iterator[Path]:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp)
+
+
+def is_temporary(path: Path | str) -> bool:
+    """A leftover of an interrupted atomic write (``.<name>.*.tmp`` or a ``.<name>.old`` swap):
+    never an artifact, so folder scans skip it (and reruns replace it)."""
+    return Path(path).name.startswith(".")

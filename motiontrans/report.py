@@ -26,7 +26,7 @@ import pyarrow.parquet as pq
 
 from motiontrans import interim
 from motiontrans.dataset import schema as D
-from motiontrans.io import atomic_dir, write_json_atomic
+from motiontrans.io import atomic_dir, is_temporary, write_json_atomic
 
 SESSION_COLUMNS: tuple[str, ...] = (
     "session_id",
@@ -67,9 +67,13 @@ def _human_residual(facts: dict[str, Any], retarget: dict[str, Any]) -> float | 
 
 def collect_sessions(ingest_dir: Path, retarget_dir: Path, calibration_dir: Path) -> list[dict[str, Any]]:
     """One row per ingested session (sorted by id), joined with its calibration and retargeting."""
-    calibrations = {p.stem: _json(p) for p in sorted(Path(calibration_dir).glob("*.json"))}
+    calibrations = {
+        p.stem: _json(p) for p in sorted(Path(calibration_dir).glob("*.json")) if not is_temporary(p)
+    }
     rows = []
     for facts_path in sorted(Path(ingest_dir).glob(f"*/{interim.FACTS_FILE}")):
+        if is_temporary(facts_path.parent):
+            continue
         facts = _json(facts_path) or {}
         counts = facts.get("counts", {})
         session_id = facts.get("session_id", facts_path.parent.name)

@@ -22,7 +22,7 @@ import typer
 
 from motiontrans.errors import MotionTransError, SessionError
 from motiontrans.interim import FACTS_FILE, FRAMES_FILE, TRAJECTORY_FILE
-from motiontrans.io import atomic_dir, write_json_atomic
+from motiontrans.io import atomic_dir, is_temporary, write_json_atomic
 from motiontrans.retarget.config import RetargetConfig
 from motiontrans.retarget.retargeter import HandRetargeter
 from motiontrans.retarget.session import (
@@ -73,7 +73,9 @@ def session_dirs(ingest_dir: Path) -> list[Path]:
     """Session folders of an ingest output, sorted by name (deterministic order)."""
     if not ingest_dir.is_dir():
         raise SessionError(ingest_dir, "ingest output directory not found", code="missing_input")
-    return sorted(p for p in ingest_dir.iterdir() if p.is_dir() and (p / FACTS_FILE).is_file())
+    return sorted(
+        p for p in ingest_dir.iterdir() if p.is_dir() and not is_temporary(p) and (p / FACTS_FILE).is_file()
+    )
 
 
 def _read_facts(path: Path) -> dict[str, Any]:

@@ -50,7 +50,7 @@ from motiontrans.dataset.stats import compute_stats
 from motiontrans.errors import SessionError
 from motiontrans.geometry import pose_matrix
 from motiontrans.interim import HAND_JOINT_ORDER
-from motiontrans.io import atomic_dir, write_json_atomic
+from motiontrans.io import atomic_dir, is_temporary, write_json_atomic
 
 EPISODE_ORDER: tuple[str, ...] = ("embodiment", "task_name", "session_id")
 FRAMES_ROW_GROUP = 65536
@@ -73,7 +73,11 @@ def discover_episodes(paths: Iterable[Path]) -> list[Path]:
         if (path / PREPARED_EPISODE_FILE).is_file():
             found.append(path)
         elif path.is_dir():
-            found.extend(sorted(p for p in path.iterdir() if (p / PREPARED_EPISODE_FILE).is_file()))
+            found.extend(
+                sorted(
+                    p for p in path.iterdir() if not is_temporary(p) and (p / PREPARED_EPISODE_FILE).is_file()
+                )
+            )
         else:
             raise SessionError(
                 path, "not a prepared episode or a folder of them", code="shards.missing_input"

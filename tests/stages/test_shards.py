@@ -143,3 +143,17 @@ def test_installed_cli_dispatches_shards(tmp_path: Path, prepared: Callable[...,
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert (tmp_path / "ds/meta/stats.json").is_file()
+
+
+def test_leftovers_of_an_interrupted_write_are_not_episodes(
+    tmp_path: Path, prepared: Callable[..., Path]
+) -> None:
+    """A killed ``prepare`` leaves ``.<id>.<random>.tmp/`` (maybe complete): shards must skip it."""
+    import shutil
+
+    from stages.shards import ShardsConfig, run_shards
+
+    episode = prepared("h1", kind="human")
+    shutil.copytree(episode, episode.parent / ".h1.abc123.tmp")
+    clean = run_shards([episode.parent], tmp_path / "with_leftover", ShardsConfig())
+    assert clean["totals"]["episodes"] == 1
