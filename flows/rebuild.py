@@ -22,6 +22,7 @@ from typing import Any
 
 from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
+from prefect.exceptions import UnfinishedRun
 
 from motiontrans import store as st
 
@@ -67,12 +68,19 @@ def reproduce(repo: Path, command: str) -> str:
     return "\n".join((done.stdout + done.stderr).strip().splitlines()[-20:])
 
 
-def _failure_message(future: Any) -> str:
-    """The failed job's own error (the state's message can still be empty when it is read)."""
-    error = future.state.result(raise_on_failure=False)
-    if isinstance(error, BaseException):
-        return str(error)
-    return str(future.state.message or "")
+def _outcome(future: Any) -> tuple[bool, Any]:
+    """(finished ok, result or error) of a waited-for future.
+
+    The result is taken from the future itself: its ``state`` attribute can still read PENDING
+    for a moment after ``wait()`` returns on a Dask runner.
+    """
+    try:
+        value = future.result(raise_on_failure=False)
+    except UnfinishedRun:
+        return False, str(future.state.message or "never ran")
+    if isinstance(value, BaseException):
+        return False, str(value)
+    return True, value
 
 
 @flow(name="per-session-stages")
@@ -89,15 +97,15 @@ def run_session_stages(jobs: list[st.StageJob]) -> dict[str, Any]:
     for job in jobs:
         future = futures[job.address]
         future.wait()
-        state = future.state
-        if state.is_completed():
-            done.append(future.result())
+        ok, value = _outcome(future)
+        if ok:
+            done.append(value)
             continue
         not_done.add(job.address)
         if not_done & set(job.upstream):
             skipped.append(job.address)  # never ran: something it needs failed
         else:
-            failed.append({"address": job.address, "state": state.name, "message": _failure_message(future)})
+            failed.append({"address": job.address, "state": future.state.name, "message": value})
     return {"done": done, "failed": failed, "skipped": skipped}
 
 

@@ -83,12 +83,15 @@ def dag_document(project: Path = PROJECT_ROOT) -> dict[str, Any]:
     return document
 
 
+CODE_ROOTS = ("motiontrans/", "stages/")
+
+
 def code_deps(document: dict[str, Any]) -> list[str]:
-    """Dependencies of the stages that are project code (``motiontrans/...``), sorted, unique."""
+    """Dependencies of the stages that are project code (``motiontrans/...``, ``stages/...``)."""
     deps: set[str] = set()
     for stage in document["stages"].values():
         body = stage.get("do", stage)
-        deps.update(d for d in body.get("deps", []) if isinstance(d, str) and d.startswith("motiontrans/"))
+        deps.update(d for d in body.get("deps", []) if isinstance(d, str) and d.startswith(CODE_ROOTS))
     return sorted(deps)
 
 

@@ -85,6 +85,10 @@ class CommandFailedError(StoreError):
         tail = " | ".join(output.strip().splitlines()[-5:])
         super().__init__(f"`{shlex.join(self.args_run)}` exited {returncode}: {tail}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Picklable with its own arguments: it crosses process boundaries (Dask workers, Prefect).
+        return (type(self), (self.args_run, self.returncode, self.output))
+
 
 # ----------------------------------------------------------------------------------------------
 # Layout

@@ -63,15 +63,16 @@ def test_recover_after_crash_repairs_what_dvc_does_not(tmp_path, raw_sessions, r
     dagrepo.commit(repo, "the state to come back to")
     assert dagrepo.status_clean(repo)[0]
     # 1. A complete temporary episode (stage killed just before its rename) inside data/prepared:
-    #    the shards stage's dependency changes, and shards would count the session twice.
+    #    the shards stage's dependency changes; shards skips the leftover (the session counts once).
     shutil.copytree(repo / "data/prepared/human-0001", repo / "data/prepared/.human-0001.k9x2.tmp")
     (repo / "data/.report.k9x2.tmp").mkdir()
     clean, text = dagrepo.status_clean(repo)
     assert not clean and "shards" in text
-    failed = dagrepo.run(
-        repo, "motiontrans", "shards", "--prepared", "data/prepared", "--out", "/dev/null/x", check=False
-    )
-    assert failed.returncode != 0 and "also prepared" in failed.stdout
+    rebuilt = tmp_path / "shards"
+    dagrepo.run(repo, "motiontrans", "shards", "--prepared", "data/prepared", "--out", str(rebuilt))
+    assert (rebuilt / "data/frames.parquet").read_bytes() == (
+        repo / "data/dataset/data/frames.parquet"
+    ).read_bytes()
     # 2. dvc.lock cut short by a kill while DVC rewrote it; 3. an rwlock file cut short.
     lock = (repo / "dvc.lock").read_text()
     (repo / "dvc.lock").write_text(lock[: len(lock) // 3] + "\n  bad: [")
