@@ -79,4 +79,7 @@ def register(app: typer.Typer) -> None:
             info = run_shards(prepared, out, stage_config(ShardsConfig, params, PARAMS_SECTION))
         except MotionTransError as exc:
             raise fail(exc) from exc
+        except OSError as exc:  # e.g. an unwritable --out: one line, not a traceback
+            typer.echo(f"error: {out}: cannot write the shards: {exc}", err=True)
+            raise typer.Exit(code=2) from exc
         typer.echo(summary_line(info))

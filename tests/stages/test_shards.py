@@ -157,3 +157,26 @@ def test_leftovers_of_an_interrupted_write_are_not_episodes(
     shutil.copytree(episode, episode.parent / ".h1.abc123.tmp")
     clean = run_shards([episode.parent], tmp_path / "with_leftover", ShardsConfig())
     assert clean["totals"]["episodes"] == 1
+
+
+def test_unwritable_output_is_one_line_not_a_traceback(tmp_path: Path, prepared: Callable[..., Path]) -> None:
+    episode = prepared("h1", kind="human")
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "stages.cli",
+            "shards",
+            "--prepared",
+            str(episode.parent),
+            "--out",
+            str(blocker / "x"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "cannot write the shards" in done.stderr
