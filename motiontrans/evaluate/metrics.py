@@ -1,0 +1,79 @@
+"""Success Rate and Motion Progress Score, per task and averaged: the one summary that the sim
+evaluator and the real-robot rubric sheet (``eval-sheet``) both write, so that their figures sit side
+by side in ``dvc exp show``.
+
+``metrics.json`` layout (version 1)::
+
+    {"version": 1,
+     "mean": {"human_sr", "human_score", "human_tasks", "robot_sr", "robot_score", "robot_tasks"},
+     "tasks": {<task>: {"embodiment", "rollouts", "sr", "score"}}}
+
+The means are over tasks (each task weighs the same, as in the paper's tables), separately for the
+human tasks (the zero-shot figure) and the robot tasks. A side with no task evaluated has null means.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from motiontrans.io import write_json_atomic
+from motiontrans.sim.progress import ProgressReport
+from motiontrans.sim.tasks import TASKS
+
+METRICS_VERSION = 1
+
+
+@dataclass(frozen=True)
+class RolloutOutcome:
+    """One scored rollout: what a rubric says about one attempt at one arrangement."""
+
+    task: str
+    seed: int
+    report: ProgressReport
+    failure: str = ""  # "" when successful; else a short reason ("timeout", "unreachable", ...)
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.report.success
+
+    @property
+    def score(self) -> float:
+        return self.report.score
+
+
+def _mean(values: list[float]) -> float | None:
+    return sum(values) / len(values) if values else None
+
+
+def summarize(outcomes: Iterable[RolloutOutcome]) -> dict[str, Any]:
+    """The metrics.json mapping of a set of rollouts (tasks sorted by name)."""
+    by_task: dict[str, list[RolloutOutcome]] = {}
+    for outcome in outcomes:
+        by_task.setdefault(outcome.task, []).append(outcome)
+    tasks: dict[str, dict[str, Any]] = {}
+    for name in sorted(by_task):
+        rows = by_task[name]
+        tasks[name] = {
+            "embodiment": TASKS.get(name).embodiment,
+            "rollouts": len(rows),
+            "sr": sum(r.success for r in rows) / len(rows),
+            "score": sum(r.score for r in rows) / len(rows),
+        }
+    mean: dict[str, Any] = {}
+    for side in ("human", "robot"):
+        chosen = [t for t in tasks.values() if t["embodiment"] == side]
+        mean[f"{side}_sr"] = _mean([t["sr"] for t in chosen])
+        mean[f"{side}_score"] = _mean([t["score"] for t in chosen])
+        mean[f"{side}_tasks"] = len(chosen)
+    return {"version": METRICS_VERSION, "mean": mean, "tasks": tasks}
+
+
+def write_metrics(path: Path | str, outcomes: Iterable[RolloutOutcome]) -> dict[str, Any]:
+    """Write metrics.json atomically (sorted keys, so equal results give equal bytes)."""
+    metrics = summarize(outcomes)
+    write_json_atomic(Path(path), metrics)
+    return metrics
