@@ -311,3 +311,44 @@ stages:
       - data/models/default/plots/metrics:
           x: step
           cache: true
+  finetune:
+    cmd: >-
+      motiontrans finetune --from data/models/default --dataset data/dataset --out data/models/finetuned
+      --state data/models/finetuned.state --params params.yaml
+    deps:
+      - data/dataset
+      - data/models/default/ema.safetensors
+      - data/models/default/policy.json
+      - motiontrans/policy
+      - motiontrans/train
+      - motiontrans/dataset/__init__.py
+      - motiontrans/dataset/loader.py
+      - motiontrans/dataset/chunking.py
+      - motiontrans/dataset/poses.py
+      - motiontrans/dataset/normalize.py
+      - motiontrans/dataset/imagestore.py
+      - motiontrans/dataset/images.py
+      - motiontrans/dataset/schema.py
+      - motiontrans/dataset/stats.py
+      - motiontrans/interim.py
+      - motiontrans/geometry.py
+      - motiontrans/config.py
+      - motiontrans/errors.py
+      - motiontrans/io.py
+      - motiontrans/registry.py
+      - stages/finetune.py
+      - stages/common.py
+    params:
+      - finetune
+    outs:
+      - data/models/finetuned/model.safetensors
+      - data/models/finetuned/ema.safetensors
+      - data/models/finetuned/policy.json
+      - data/models/finetuned/card.md
+    metrics:
+      - data/models/finetuned/metrics.json:
+          cache: true
+    plots:
+      - data/models/finetuned/plots/metrics:
+          x: step
+          cache: true

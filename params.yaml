@@ -118,6 +118,7 @@ loader:                             # the training view (and, later, the trainin
   stats_scope: unified              # unified (paper) | per_embodiment (ablation "w/ ED-Norm")
   stats_source: shards              # shards | selection (recompute over the chosen episodes)
   tasks: []                         # train on these tasks only (empty: all)
+  episodes_per_task: 0              # the first N selected episodes of each task (0: all)
   embodiments: [human, robot]       # [human] / [robot]: human-only / robot-only
   cotrain_alpha: 0.5                # robot share a; null: |D_h| / (|D_h| + |D_r|)
   cotrain_weighting: episode_count  # episode_count (reference) | episode_spread | uniform
@@ -159,3 +160,14 @@ train:                              # AdamW + warmup/cosine, EMA; small CPU pres
   threads: 0                        # torch threads; 0: 1 when deterministic (parallel float sums vary)
   device: cpu                       # cpu | cuda | auto
   deterministic: true
+
+finetune:                           # few-shot: the trained policy + N robot demos a task (paper: lr 1e-4, batch 256, 200 epochs)
+  tasks: [bread_pad, mango_bowl]    # the embedded default has robot demos of its robot tasks only (2 each)
+  shots: 2                          # robot demos per task (paper: 5 or 20)
+  from_scratch: false               # true: the from-scratch baseline (random init, same run)
+  steps: 60
+  batch_size: 16
+  lr: 0.0001
+  warmup_steps: 6
+  checkpoint_every: 30
+  seed: 0

@@ -2,8 +2,9 @@
 
 - ``motiontrans/`` never imports ``tests``;
 - pipeline code does not depend on the simulator: nothing under ``motiontrans/`` outside
-  ``motiontrans/sim/`` and ``motiontrans/testing/`` imports ``motiontrans.sim``, nor do ``flows/``
-  or ``stages/`` except the simulator's own stages (:data:`SIM_STAGES`);
+  ``motiontrans/sim/``, ``motiontrans/evaluate/`` (it scores rollouts by the tasks' rubrics) and
+  ``motiontrans/testing/`` imports ``motiontrans.sim``, nor do ``flows/`` or ``stages/`` except the
+  stages that drive the simulator (:data:`SIM_STAGES`);
 - ``motiontrans.testing`` (factories for tests and benches) is imported by no other module of
   ``motiontrans/``, ``stages/`` or ``flows/``;
 - every ``dvc.yaml`` stage lists as code dependencies all project modules its command's stage module
@@ -25,7 +26,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "motiontrans"
 # Stages that exist to drive the simulator (the only stage modules allowed to import motiontrans.sim).
-SIM_STAGES = frozenset({"stages/synth.py"})
+SIM_STAGES = frozenset({"stages/synth.py", "stages/evaluate.py"})
 # Imported by every stage, but only docstrings and a version string: not listed in dvc.yaml.
 TRIVIAL_PACKAGE_ROOTS = frozenset({"motiontrans/__init__.py", "stages/__init__.py"})
 
@@ -111,7 +112,7 @@ def test_package_never_imports_tests():
 
 
 def test_pipeline_does_not_import_the_simulator():
-    allowed = frozenset({"motiontrans/sim/", "motiontrans/testing/", *SIM_STAGES})
+    allowed = frozenset({"motiontrans/sim/", "motiontrans/evaluate/", "motiontrans/testing/", *SIM_STAGES})
     found = violations(_sources("motiontrans", "stages", "flows"), "motiontrans.sim", allowed)
     assert not found, "pipeline code must not depend on motiontrans.sim:\n" + "\n".join(found)
 

@@ -113,6 +113,9 @@ class LoaderConfig:
     stats_scope: Literal["unified", "per_embodiment"] = "unified"  # per_embodiment = ED-Norm ablation
     stats_source: Literal["shards", "selection"] = "shards"  # selection: recompute over chosen episodes
     tasks: tuple[str, ...] = ()  # train on these tasks only (empty: all)
+    # The first N selected episodes of each task, in episode order (0: all). Few-shot finetuning
+    # takes its 5 or 20 robot demos a task this way.
+    episodes_per_task: int = 0
     embodiments: tuple[Literal["human", "robot"], ...] = ("human", "robot")  # human-/robot-only
     cotrain_alpha: float | None = 0.5  # robot share a; None: |D_h| / (|D_h| + |D_r|) in episodes
     cotrain_weighting: str = "episode_count"  # COTRAIN_WEIGHTINGS
@@ -120,6 +123,8 @@ class LoaderConfig:
     def __post_init__(self) -> None:
         if self.image_history < 1:
             raise ValueError("image_history must be at least 1")
+        if self.episodes_per_task < 0:
+            raise ValueError("episodes_per_task must be >= 0 (0: all)")
         if not self.embodiments:
             raise ValueError("embodiments must not be empty")
         if self.cotrain_alpha is not None and not 0.0 <= self.cotrain_alpha <= 1.0:
@@ -244,6 +249,8 @@ class ShardDataset(Dataset):
         ]
         if not keep:
             raise ConfigError("loader: the task/embodiment selection leaves no episodes")
+        if cfg.episodes_per_task:
+            keep = self._first_per_task(keep, cfg.episodes_per_task)
         self.selected_episodes = np.asarray(keep, dtype=np.int64)
         start = np.asarray(ep["dataset_from_index"], dtype=np.int64)[keep]
         end = np.asarray(ep["dataset_to_index"], dtype=np.int64)[keep]
@@ -264,6 +271,25 @@ class ShardDataset(Dataset):
         self.sample_episode = repeat(self.selected_episodes)
         self.sample_weight = repeat(weights).astype(np.float32)
         self._episode_bounds = (start, end, embodiment)
+
+    def _first_per_task(self, keep: list[int], n: int) -> list[int]:
+        """The first ``n`` of ``keep`` (episode order) per task; fewer than ``n`` is an error, since
+        a few-shot run with fewer shots than asked would report the wrong experiment."""
+        ep = self.episodes
+        by_task: dict[str, list[int]] = {}
+        for i in sorted(keep, key=lambda i: ep["episode_index"][i]):
+            by_task.setdefault(ep["task_name"][i], []).append(i)
+        short = sorted(f"{task} ({len(rows)})" for task, rows in by_task.items() if len(rows) < n)
+        if short:
+            raise ConfigError(
+                f"loader.episodes_per_task = {n}: {self.root} has fewer selected episodes for "
+                f"{', '.join(short)}"
+            )
+        return sorted(i for rows in by_task.values() for i in rows[:n])
+
+    def use_normalizers(self, proprio: Affine, action: Affine) -> None:
+        """Replace the normalisers (finetuning keeps the pretrained policy's, whatever the selection)."""
+        self.proprio_normalizer, self.action_normalizer = proprio, action
 
     def _build_normalizers(self, shard_stats: dict[str, Any]) -> None:
         cfg = self.config

@@ -12,6 +12,18 @@ from motiontrans.dataset.loader import ShardDataset
 from motiontrans.dataset.schema import EMBODIMENTS
 
 
+def _finetune_lines(meta: dict[str, Any]) -> list[str]:
+    if "finetune" not in meta:
+        return []
+    ft = meta["finetune"]
+    start = "from scratch (baseline)" if ft["from_scratch"] else f"from `{ft['from']}`"
+    params = ft["finetune"]
+    return [
+        f"- few-shot finetuning {start} (weights sha256 `{ft['from_weights_sha256'][:16]}`): "
+        f"{params['shots']} robot demos of {', '.join(params['tasks'])}"
+    ]
+
+
 def model_card(name: str, meta: dict[str, Any], dataset: ShardDataset, losses: Sequence[float]) -> str:
     """Deterministic for a given run (no timings: they live in metrics.json)."""
     training = meta["training"]
@@ -41,6 +53,7 @@ def model_card(name: str, meta: dict[str, Any], dataset: ShardDataset, losses: S
         f"{meta['policy']['inference_steps']} DDIM steps",
         "",
         "## Training",
+        *_finetune_lines(meta),
         f"- steps: {training['steps']}, batch {train['batch_size']}, lr {train['lr']} "
         f"(encoder x{train['encoder_lr_scale']}), seed {training['seed']}",
         f"- loss: first quarter {np.mean(losses[:quarter]):.4f}, "

@@ -17,9 +17,9 @@ import logging
 import shutil
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ from tqdm import tqdm
 from motiontrans.config import to_mapping
 from motiontrans.dataset.images import ImageTransform
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset
+from motiontrans.dataset.normalize import Affine
 from motiontrans.io import atomic_dir
 from motiontrans.policy.checkpoint import (
     METRICS_FILE,
@@ -48,6 +49,19 @@ log = logging.getLogger(__name__)
 _STEP_SEED = 1_000_003  # per-step generator: seed * _STEP_SEED + step
 
 
+@dataclass(frozen=True)
+class WarmStart:
+    """How a finetuning run starts: the pretrained weights (None: from scratch, the baseline), the
+    pretrained policy's normalisers (kept, whatever episodes are selected) and what goes into the
+    new policy's metadata under ``finetune``. ``digest`` identifies the weights in the run key."""
+
+    weights: Mapping[str, torch.Tensor] | None
+    digest: str
+    normalizers: tuple[Affine, Affine]
+    pretrained_encoder: bool
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+
 @dataclass
 class TrainResult:
     steps: int
@@ -59,7 +73,11 @@ class TrainResult:
 
 
 def run_key(
-    config: TrainConfig, loader: LoaderConfig, image_transform: ImageTransform, fingerprint: str
+    config: TrainConfig,
+    loader: LoaderConfig,
+    image_transform: ImageTransform,
+    fingerprint: str,
+    start: WarmStart | None = None,
 ) -> str:
     blob = json.dumps(
         {
@@ -67,6 +85,7 @@ def run_key(
             "loader": to_mapping(loader),
             "image": to_mapping(image_transform),
             "dataset": fingerprint,
+            **({} if start is None else {"start": start.digest, "finetune": dict(start.metadata)}),
         },
         sort_keys=True,
         default=str,
@@ -158,12 +177,14 @@ def train(
     image_transform: ImageTransform,
     state_dir: Path | str,
     *,
+    warm_start: WarmStart | None = None,
     stop_after: int | None = None,
     progress: bool = True,
 ) -> TrainResult | None:
     """Train, resuming from ``state_dir`` when it holds this run's checkpoint; write the policy to
-    ``out_dir`` (atomically) and remove ``state_dir``. ``stop_after``: stop (as if killed) once that
-    many steps are done and checkpointed, without writing ``out_dir`` (tests); returns None then.
+    ``out_dir`` (atomically) and remove ``state_dir``. ``warm_start``: finetune (see :class:`WarmStart`).
+    ``stop_after``: stop (as if killed) once that many steps are done and checkpointed, without
+    writing ``out_dir`` (tests); returns None then.
     The process's torch thread count is set for the run and restored afterwards."""
     with _torch_threads(_intra_op_threads(config, _device(config))):
         from dvclive import Live
@@ -173,12 +194,19 @@ def train(
         if device.type == "cpu" and config.deterministic:
             torch.use_deterministic_algorithms(True)
         dataset = ShardDataset(dataset_dir, loader)
+        if warm_start is not None:
+            dataset.use_normalizers(*warm_start.normalizers)
         fingerprint = dataset_fingerprint(dataset_dir)
-        key = run_key(config, loader, image_transform, fingerprint)
+        key = run_key(config, loader, image_transform, fingerprint, warm_start)
 
         torch.manual_seed(config.seed)
         model = build_model(config.policy, loader, len(dataset.tasks["task_name"])).to(device)
-        meta = policy_metadata(dataset, config.policy, image_transform, pretrained=model.pretrained)
+        if warm_start is not None and warm_start.weights is not None:
+            model.load_state_dict(dict(warm_start.weights))
+        pretrained = model.pretrained or (warm_start is not None and warm_start.pretrained_encoder)
+        meta = policy_metadata(dataset, config.policy, image_transform, pretrained=pretrained)
+        if warm_start is not None:
+            meta["finetune"] = dict(warm_start.metadata)
         optimizer = _optimizer(model, config)
         ema = EMAModel(
             model.parameters(),

@@ -138,6 +138,19 @@ def test_task_subsets_and_single_embodiment(shards: Path) -> None:
         ShardDataset(shards, LoaderConfig(embodiments=("human",), tasks=("place_box",)))
 
 
+def test_the_first_episodes_of_each_task(shards: Path) -> None:
+    episodes = pq.read_table(shards / "meta/episodes.parquet").to_pydict()
+    order = {sid: i for i, sid in zip(episodes["episode_index"], episodes["session_id"], strict=True)}
+    one = ShardDataset(shards, LoaderConfig(episodes_per_task=1))
+    assert one.selected_episodes.tolist() == sorted([order["h-a"], order["h-c"], order["r-a"]])
+    human = ShardDataset(
+        shards, LoaderConfig(embodiments=("human",), tasks=("pick_cup",), episodes_per_task=2)
+    )
+    assert human.selected_episodes.tolist() == sorted([order["h-a"], order["h-b"]])
+    with pytest.raises(ConfigError, match=r"fewer selected episodes for wipe_table \(1\)"):
+        ShardDataset(shards, LoaderConfig(embodiments=("human",), episodes_per_task=2))
+
+
 def test_stats_follow_the_selection_and_the_window_when_asked(shards: Path) -> None:
     full = ShardDataset(shards, LoaderConfig(embodiments=("human",)))
     assert full.stats["features"]["state"]["unified"]["count"] == 71  # shard stats by default
