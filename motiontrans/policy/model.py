@@ -10,7 +10,8 @@ training and inference share this code too.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -40,14 +41,43 @@ def weighted_masked_mse(
     return (weight.to(pred.dtype) * per_sample).mean()
 
 
-def color_jitter(images: torch.Tensor, strength: float, generator: torch.Generator) -> torch.Tensor:
+@dataclass(frozen=True)
+class BatchShare:
+    """A batch that is rows ``offset .. offset + B`` of a global batch of ``total`` rows (one rank's
+    share under data parallelism). Random draws are made for the global batch and sliced, so every
+    sample gets the crop, jitter, noise and diffusion step it gets in a single-process run."""
+
+    offset: int = 0
+    total: int | None = None  # None: the batch is the whole batch
+
+    def rows(self, b: int) -> tuple[int, int]:
+        """(number of rows to draw for, first row of this batch) for a local batch of ``b``."""
+        return (b if self.total is None else self.total), self.offset
+
+    def per_row(self, k: int) -> BatchShare:
+        """The same share counted in items, ``k`` items per row (images of an image history)."""
+        return self if self.total is None else BatchShare(self.offset * k, self.total * k)
+
+    def draw(self, b: int, draw: Callable[[int], torch.Tensor]) -> torch.Tensor:
+        """``draw(n)`` makes n rows along dim 0; this batch's ``b`` of them."""
+        total, first = self.rows(b)
+        return draw(total)[first : first + b]
+
+
+WHOLE_BATCH = BatchShare()
+
+
+def color_jitter(
+    images: torch.Tensor, strength: float, generator: torch.Generator, share: BatchShare = WHOLE_BATCH
+) -> torch.Tensor:
     """Brightness, contrast and saturation factors in [1 - s, 1 + s], one set per image.
-    images (N, 3, H, W) in [0, 1]."""
+    images (N, 3, H, W) in [0, 1] (with ``share``: N per row of the batch, drawn globally)."""
     if strength <= 0:
         return images
     n = images.shape[0]
-    factors = 1.0 + strength * (2.0 * torch.rand((3, n, 1, 1, 1), generator=generator) - 1.0)
-    factors = factors.to(images.device)
+    total, first = share.rows(n)
+    uniform = torch.rand((3, total, 1, 1, 1), generator=generator)[:, first : first + n]
+    factors = (1.0 + strength * (2.0 * uniform - 1.0)).to(images.device)
     x = images * factors[0]
     mean = x.mean(dim=(1, 2, 3), keepdim=True)
     x = (x - mean) * factors[1] + mean
@@ -117,7 +147,11 @@ class DiffusionPolicy(nn.Module):
 
     # -- conditioning ---------------------------------------------------------------------------
     def preprocess_images(
-        self, image: torch.Tensor, generator: torch.Generator | None = None, jitter: float = 0.0
+        self,
+        image: torch.Tensor,
+        generator: torch.Generator | None = None,
+        jitter: float = 0.0,
+        share: BatchShare = WHOLE_BATCH,
     ) -> torch.Tensor:
         """uint8 (B, T_I, 3, H, W) -> normalised float (B * T_I, 3, S, S). With a generator: random
         crop (and colour jitter); without: the centre crop."""
@@ -129,8 +163,9 @@ class DiffusionPolicy(nn.Module):
             y0, x0 = (h - ch) // 2, (w - cw) // 2
             x = x[:, :, y0 : y0 + ch, x0 : x0 + cw]
         else:
-            ys = torch.randint(0, h - ch + 1, (b * t,), generator=generator).tolist()
-            xs = torch.randint(0, w - cw + 1, (b * t,), generator=generator).tolist()
+            items = share.per_row(t)
+            ys = items.draw(b * t, lambda k: torch.randint(0, h - ch + 1, (k,), generator=generator)).tolist()
+            xs = items.draw(b * t, lambda k: torch.randint(0, w - cw + 1, (k,), generator=generator)).tolist()
             x = torch.stack(
                 [x[i, :, y : y + ch, z : z + cw] for i, (y, z) in enumerate(zip(ys, xs, strict=True))]
             )
@@ -139,32 +174,53 @@ class DiffusionPolicy(nn.Module):
         if (ch, cw) != (size, size):
             x = F.interpolate(x, size=(size, size), mode="bilinear", align_corners=False, antialias=False)
         if generator is not None:  # colour jitter at the encoder's size (cheaper, same effect)
-            x = color_jitter(x, jitter, generator)
+            x = color_jitter(x, jitter, generator, share.per_row(t))
         return (x - self.image_mean) / self.image_std
 
     def condition(
-        self, batch: Mapping[str, torch.Tensor], generator: torch.Generator | None = None, jitter: float = 0.0
+        self,
+        batch: Mapping[str, torch.Tensor],
+        generator: torch.Generator | None = None,
+        jitter: float = 0.0,
+        share: BatchShare = WHOLE_BATCH,
     ) -> torch.Tensor:
         image = batch["image"]
         b = image.shape[0]
-        features = self.encoder(self.preprocess_images(image, generator, jitter)).reshape(b, -1)
+        features = self.encoder(self.preprocess_images(image, generator, jitter, share)).reshape(b, -1)
         proprio = self.proprio_encoder(batch["proprio"].reshape(b, -1))
         task = self.task_embedding(batch["task_index"].long())
         return torch.cat([features, proprio, task], dim=-1)
 
     # -- training -------------------------------------------------------------------------------
     def loss(
-        self, batch: Mapping[str, torch.Tensor], generator: torch.Generator, jitter: float = 0.0
+        self,
+        batch: Mapping[str, torch.Tensor],
+        generator: torch.Generator,
+        jitter: float = 0.0,
+        share: BatchShare = WHOLE_BATCH,
     ) -> torch.Tensor:
-        """Epsilon-prediction loss, weighted per sample, padded action steps masked out."""
+        """Epsilon-prediction loss, weighted per sample, padded action steps masked out. ``share``:
+        this batch is one rank's rows of a global batch (data parallel)."""
         action = batch["action"]
-        cond = self.condition(batch, generator, jitter)
-        noise = torch.randn(action.shape, generator=generator).to(action.device)
-        steps = torch.randint(0, self.config.train_timesteps, (action.shape[0],), generator=generator)
-        steps = steps.to(action.device)
+        b, horizon, dim = action.shape
+        cond = self.condition(batch, generator, jitter, share)
+        noise = share.draw(b, lambda k: torch.randn((k, horizon, dim), generator=generator)).to(action.device)
+        steps = share.draw(
+            b, lambda k: torch.randint(0, self.config.train_timesteps, (k,), generator=generator)
+        ).to(action.device)
         noisy = self.train_scheduler.add_noise(action, noise, steps)
         pred = self.unet(noisy, steps, cond)
         return weighted_masked_mse(pred, noise, batch["action_is_pad"], batch["weight"])
+
+    def forward(
+        self,
+        batch: Mapping[str, torch.Tensor],
+        generator: torch.Generator,
+        jitter: float = 0.0,
+        share: BatchShare = WHOLE_BATCH,
+    ) -> torch.Tensor:
+        """The training loss (so that DistributedDataParallel's forward is the loss)."""
+        return self.loss(batch, generator, jitter, share)
 
     # -- inference ------------------------------------------------------------------------------
     @torch.no_grad()

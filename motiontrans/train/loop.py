@@ -14,6 +14,7 @@ import contextlib
 import hashlib
 import json
 import logging
+import os
 import shutil
 import time
 from collections import deque
@@ -32,6 +33,7 @@ from motiontrans.config import to_mapping
 from motiontrans.dataset.images import ImageTransform
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset
 from motiontrans.dataset.normalize import Affine
+from motiontrans.errors import ConfigError
 from motiontrans.io import atomic_dir
 from motiontrans.policy.checkpoint import (
     METRICS_FILE,
@@ -39,7 +41,7 @@ from motiontrans.policy.checkpoint import (
     dataset_fingerprint,
     write_policy_files,
 )
-from motiontrans.policy.model import DiffusionPolicy
+from motiontrans.policy.model import BatchShare, DiffusionPolicy
 from motiontrans.policy.policy import build_model, policy_metadata
 from motiontrans.train.card import model_card
 from motiontrans.train.config import TrainConfig
@@ -108,10 +110,77 @@ def batch_indices(n: int, batch_size: int, seed: int, steps: range) -> Iterator[
         yield cached[1][k * batch_size : (k + 1) * batch_size]
 
 
-def _device(config: TrainConfig) -> torch.device:
-    if config.device == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(config.device)
+@dataclass(frozen=True)
+class Ranks:
+    """This process's place in a data-parallel run (``torchrun`` sets RANK / WORLD_SIZE)."""
+
+    rank: int = 0
+    world: int = 1
+
+    @property
+    def leader(self) -> bool:
+        """The rank that logs, checkpoints and writes the policy."""
+        return self.rank == 0
+
+    def share(self, batch_size: int) -> BatchShare:
+        """This rank's rows of each global batch (contiguous, equal sizes)."""
+        if self.world == 1:
+            return BatchShare()
+        local = batch_size // self.world
+        return BatchShare(self.rank * local, batch_size)
+
+    def local_indices(self, indices: np.ndarray) -> np.ndarray:
+        local = len(indices) // self.world
+        return indices[self.rank * local : (self.rank + 1) * local]
+
+
+def _ranks_from_env() -> Ranks:
+    return Ranks(int(os.environ.get("RANK", "0")), int(os.environ.get("WORLD_SIZE", "1")))
+
+
+def _device(config: TrainConfig, ranks: Ranks = Ranks()) -> torch.device:
+    cuda = config.device == "cuda" or (config.device == "auto" and torch.cuda.is_available())
+    if not cuda:
+        return torch.device("cpu")
+    return torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")) if ranks.world > 1 else 0)
+
+
+@contextlib.contextmanager
+def _process_group(ranks: Ranks, config: TrainConfig, device: torch.device) -> Iterator[None]:
+    """Join torchrun's process group for the run (gloo on CPU, nccl on GPUs), leave it after."""
+    if ranks.world == 1:
+        yield
+        return
+    import torch.distributed as dist
+
+    if config.batch_size % ranks.world:
+        raise ConfigError(
+            f"train.batch_size {config.batch_size} is the global batch: it must divide among "
+            f"{ranks.world} processes"
+        )
+    dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    try:
+        yield
+    finally:
+        dist.destroy_process_group()
+
+
+def _barrier(ranks: Ranks) -> None:
+    if ranks.world > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+
+
+def _global_mean(value: torch.Tensor, ranks: Ranks) -> float:
+    """The loss of the global batch (the ranks' losses are means over equal shares)."""
+    if ranks.world == 1:
+        return float(value)
+    import torch.distributed as dist
+
+    total = value.detach().clone()
+    dist.all_reduce(total)
+    return float(total) / ranks.world
 
 
 def _optimizer(model: DiffusionPolicy, config: TrainConfig) -> torch.optim.AdamW:
@@ -185,128 +254,178 @@ def train(
     ``out_dir`` (atomically) and remove ``state_dir``. ``warm_start``: finetune (see :class:`WarmStart`).
     ``stop_after``: stop (as if killed) once that many steps are done and checkpointed, without
     writing ``out_dir`` (tests); returns None then.
+
+    Under ``torchrun`` (WORLD_SIZE > 1) the run is data parallel (torch DDP, gloo on CPU, nccl on
+    GPUs): ``batch_size`` is the global batch, each rank loads and computes its share of it, and rank
+    0 alone logs, checkpoints and writes (``state_dir`` and ``out_dir`` must be on a filesystem all
+    ranks see). The weights equal a single-process run's up to float rounding.
     The process's torch thread count is set for the run and restored afterwards."""
-    with _torch_threads(_intra_op_threads(config, _device(config))):
-        from dvclive import Live
-
-        dataset_dir, out_dir, state_dir = Path(dataset_dir), Path(out_dir), Path(state_dir)
-        device = _device(config)
-        if device.type == "cpu" and config.deterministic:
-            torch.use_deterministic_algorithms(True)
-        dataset = ShardDataset(dataset_dir, loader)
-        if warm_start is not None:
-            dataset.use_normalizers(*warm_start.normalizers)
-        fingerprint = dataset_fingerprint(dataset_dir)
-        key = run_key(config, loader, image_transform, fingerprint, warm_start)
-
-        torch.manual_seed(config.seed)
-        model = build_model(config.policy, loader, len(dataset.tasks["task_name"])).to(device)
-        if warm_start is not None and warm_start.weights is not None:
-            model.load_state_dict(dict(warm_start.weights))
-        pretrained = model.pretrained or (warm_start is not None and warm_start.pretrained_encoder)
-        meta = policy_metadata(dataset, config.policy, image_transform, pretrained=pretrained)
-        if warm_start is not None:
-            meta["finetune"] = dict(warm_start.metadata)
-        optimizer = _optimizer(model, config)
-        ema = EMAModel(
-            model.parameters(),
-            decay=config.ema_decay,
-            use_ema_warmup=True,
-            power=config.ema_power,
-            foreach=True,
+    ranks = _ranks_from_env()
+    device = _device(config, ranks)
+    with _torch_threads(_intra_op_threads(config, device)), _process_group(ranks, config, device):
+        return _train(
+            Path(dataset_dir),
+            Path(out_dir),
+            config,
+            loader,
+            image_transform,
+            Path(state_dir),
+            ranks=ranks,
+            device=device,
+            warm_start=warm_start,
+            stop_after=stop_after,
+            progress=progress,
         )
 
-        resumed = load_state(state_dir, key)
-        start, losses = 0, []
-        if resumed is not None:
-            model.load_state_dict(resumed.model)
-            optimizer.load_state_dict(resumed.optimizer)
-            ema.load_state_dict(
-                {
-                    **resumed.ema_counters,
-                    "shadow_params": [resumed.ema[n] for n, _ in model.named_parameters()],
-                }
-            )
-            start, losses = resumed.step, list(resumed.extra["losses"])
-            log.info("resuming from step %d (%s)", start, state_dir)
+
+def _train(
+    dataset_dir: Path,
+    out_dir: Path,
+    config: TrainConfig,
+    loader: LoaderConfig,
+    image_transform: ImageTransform,
+    state_dir: Path,
+    *,
+    ranks: Ranks,
+    device: torch.device,
+    warm_start: WarmStart | None,
+    stop_after: int | None,
+    progress: bool,
+) -> TrainResult | None:
+    from dvclive import Live
+
+    if device.type == "cpu" and config.deterministic:
+        torch.use_deterministic_algorithms(True)
+    dataset = ShardDataset(dataset_dir, loader)
+    if warm_start is not None:
+        dataset.use_normalizers(*warm_start.normalizers)
+    fingerprint = dataset_fingerprint(dataset_dir)
+    key = run_key(config, loader, image_transform, fingerprint, warm_start)
+
+    torch.manual_seed(config.seed)
+    model = build_model(config.policy, loader, len(dataset.tasks["task_name"])).to(device)
+    if warm_start is not None and warm_start.weights is not None:
+        model.load_state_dict(dict(warm_start.weights))
+    pretrained = model.pretrained or (warm_start is not None and warm_start.pretrained_encoder)
+    meta = policy_metadata(dataset, config.policy, image_transform, pretrained=pretrained)
+    if warm_start is not None:
+        meta["finetune"] = dict(warm_start.metadata)
+    optimizer = _optimizer(model, config)
+    ema = EMAModel(
+        model.parameters(), decay=config.ema_decay, use_ema_warmup=True, power=config.ema_power, foreach=True
+    )
+
+    resumed = load_state(state_dir, key)
+    start, losses = 0, []
+    if resumed is not None:
+        model.load_state_dict(resumed.model)
+        optimizer.load_state_dict(resumed.optimizer)
+        ema.load_state_dict(
+            {**resumed.ema_counters, "shadow_params": [resumed.ema[n] for n, _ in model.named_parameters()]}
+        )
+        start, losses = resumed.step, list(resumed.extra["losses"])
+        log.info("resuming from step %d (%s)", start, state_dir)
+        if ranks.leader:
             _trim_live(state_dir / LIVE_DIR, start)
-        elif state_dir.exists():
-            shutil.rmtree(state_dir)  # another run's state, or a kill before the first checkpoint
-        live = Live(
+    elif state_dir.exists() and ranks.leader:
+        shutil.rmtree(state_dir)  # another run's state, or a kill before the first checkpoint
+    _barrier(ranks)  # nobody reads the state while the leader clears it
+    live = (
+        Live(
             str(state_dir / LIVE_DIR),
             resume=resumed is not None,
             dvcyaml=None,
             save_dvc_exp=False,
             report=None,
         )
+        if ranks.leader
+        else None
+    )
+    # DDP averages the ranks' gradients during backward; one process trains the model itself.
+    step_model: torch.nn.Module = model
+    if ranks.world > 1:
+        from torch.nn.parallel import DistributedDataParallel
 
-        steps = range(start, config.steps if stop_after is None else min(config.steps, stop_after))
-        batches = batch_indices(len(dataset), config.batch_size, config.seed, steps)
-        window = 2 * config.num_workers
-        wait_total, step_total, timed_samples = 0.0, 0.0, 0
-        bar = tqdm(total=config.steps, initial=start, desc="train", unit="step", disable=not progress)
-        model.train()
-        with ThreadPoolExecutor(config.num_workers, thread_name_prefix="train-loader") as pool:
-            pending: deque[Future[dict[str, torch.Tensor]]] = deque()
+        step_model = DistributedDataParallel(
+            model, device_ids=[device.index] if device.type == "cuda" else None
+        )
+    share = ranks.share(config.batch_size)
 
-            def refill() -> None:
-                while len(pending) < window:
-                    indices = next(batches, None)
-                    if indices is None:
-                        return
-                    pending.append(pool.submit(dataset.get_batch, indices))
+    steps = range(start, config.steps if stop_after is None else min(config.steps, stop_after))
+    batches = (
+        ranks.local_indices(b) for b in batch_indices(len(dataset), config.batch_size, config.seed, steps)
+    )
+    window = 2 * config.num_workers
+    wait_total, step_total, timed_samples = 0.0, 0.0, 0
+    bar = tqdm(
+        total=config.steps, initial=start, desc="train", unit="step", disable=not (progress and ranks.leader)
+    )
+    model.train()
+    with ThreadPoolExecutor(config.num_workers, thread_name_prefix="train-loader") as pool:
+        pending: deque[Future[dict[str, torch.Tensor]]] = deque()
 
+        def refill() -> None:
+            while len(pending) < window:
+                indices = next(batches, None)
+                if indices is None:
+                    return
+                pending.append(pool.submit(dataset.get_batch, indices))
+
+        refill()
+        for step in steps:
+            t0 = time.perf_counter()
+            batch = {k: v.to(device) for k, v in pending.popleft().result().items()}
             refill()
-            for step in steps:
-                t0 = time.perf_counter()
-                batch = {k: v.to(device) for k, v in pending.popleft().result().items()}
-                refill()
-                t1 = time.perf_counter()
-                factor = config.lr_factor(step)
-                for group in optimizer.param_groups:
-                    group["lr"] = group["base_lr"] * factor
-                generator = torch.Generator().manual_seed(config.seed * _STEP_SEED + step)
-                loss = model.loss(batch, generator, jitter=config.color_jitter)
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                optimizer.step()
-                ema.step(model.parameters())
-                t2 = time.perf_counter()
-                value = float(loss.detach())
-                losses.append(value)
-                if step > start:  # the first step of a process pays for warm-up
-                    wait_total, step_total = wait_total + (t1 - t0), step_total + (t2 - t0)
-                    timed_samples += config.batch_size
+            t1 = time.perf_counter()
+            factor = config.lr_factor(step)
+            for group in optimizer.param_groups:
+                group["lr"] = group["base_lr"] * factor
+            generator = torch.Generator().manual_seed(config.seed * _STEP_SEED + step)
+            loss = step_model(batch, generator, config.color_jitter, share)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            ema.step(model.parameters())
+            t2 = time.perf_counter()
+            value = _global_mean(loss.detach(), ranks)
+            losses.append(value)
+            if step > start:  # the first step of a process pays for warm-up
+                wait_total, step_total = wait_total + (t1 - t0), step_total + (t2 - t0)
+                timed_samples += config.batch_size
+            if live is not None:
                 live.step = step
                 live.log_metric("train/loss", value)
                 live.log_metric("train/lr", config.lr * factor)
                 live.log_metric("train/samples_per_s", config.batch_size / max(t2 - t0, 1e-9))
                 live.log_metric("train/data_wait_share", (t1 - t0) / max(t2 - t0, 1e-9))
-                bar.update(1)
-                bar.set_postfix(loss=f"{value:.4f}")
-                done = step + 1
-                if done % config.checkpoint_every == 0 or done == config.steps:
-                    save_state(
-                        state_dir,
-                        key,
-                        ResumeState(
-                            step=done,
-                            model=model.state_dict(),
-                            ema=_ema_state(model, ema),
-                            ema_counters=_ema_counters(ema),
-                            optimizer=optimizer.state_dict(),
-                            extra={"losses": losses},
-                        ),
-                    )
-        bar.close()
-        if stop_after is not None and stop_after < config.steps:
+            bar.update(1)
+            bar.set_postfix(loss=f"{value:.4f}")
+            done = step + 1
+            if (done % config.checkpoint_every == 0 or done == config.steps) and ranks.leader:
+                save_state(
+                    state_dir,
+                    key,
+                    ResumeState(
+                        step=done,
+                        model=model.state_dict(),
+                        ema=_ema_state(model, ema),
+                        ema_counters=_ema_counters(ema),
+                        optimizer=optimizer.state_dict(),
+                        extra={"losses": losses},
+                    ),
+                )
+    bar.close()
+    _barrier(ranks)  # the checkpoint is whole before any rank goes on (or stops)
+    if stop_after is not None and stop_after < config.steps:
+        if live is not None:
             live.end()
-            return None
+        return None
 
-        tail = losses[-max(1, len(losses) // 10) :]
-        final_loss = float(np.mean(tail))
-        samples_per_s = timed_samples / step_total if step_total else 0.0
-        wait_share = wait_total / step_total if step_total else 0.0
+    tail = losses[-max(1, len(losses) // 10) :]
+    final_loss = float(np.mean(tail))
+    samples_per_s = timed_samples / step_total if step_total else 0.0
+    wait_share = wait_total / step_total if step_total else 0.0
+    if live is not None:
         live.summary = {
             "train": {"final_loss": final_loss, "steps": config.steps},
             "speed": {"samples_per_s": samples_per_s, "data_wait_share": wait_share, "device": device.type},
@@ -318,11 +437,25 @@ def train(
             "final_loss": final_loss,
             "train": to_mapping(config),
         }
-        with atomic_dir(out_dir) as tmp:
-            write_policy_files(tmp, model.state_dict(), _ema_state(model, ema), meta)
-            (tmp / "card.md").write_text(model_card(out_dir.name, meta, dataset, losses))
-            live_dir = state_dir / LIVE_DIR
-            shutil.copyfile(live_dir / METRICS_FILE, tmp / METRICS_FILE)
-            shutil.copytree(live_dir / PLOTS_DIR, tmp / PLOTS_DIR)
-        shutil.rmtree(state_dir)
-        return TrainResult(config.steps, start, final_loss, samples_per_s, wait_share, out_dir)
+        _write_policy(out_dir, state_dir, model, ema, meta, dataset, losses)
+    _barrier(ranks)
+    return TrainResult(config.steps, start, final_loss, samples_per_s, wait_share, out_dir)
+
+
+def _write_policy(
+    out_dir: Path,
+    state_dir: Path,
+    model: DiffusionPolicy,
+    ema: EMAModel,
+    meta: dict[str, Any],
+    dataset: ShardDataset,
+    losses: list[float],
+) -> None:
+    """The policy folder, atomically; then the resume state goes."""
+    with atomic_dir(out_dir) as tmp:
+        write_policy_files(tmp, model.state_dict(), _ema_state(model, ema), meta)
+        (tmp / "card.md").write_text(model_card(out_dir.name, meta, dataset, losses))
+        live_dir = state_dir / LIVE_DIR
+        shutil.copyfile(live_dir / METRICS_FILE, tmp / METRICS_FILE)
+        shutil.copytree(live_dir / PLOTS_DIR, tmp / PLOTS_DIR)
+    shutil.rmtree(state_dir)
