@@ -1,0 +1,206 @@
+"""The policy server: one loaded checkpoint behind a websockets endpoint (``motiontrans serve-policy``).
+
+- Binds to loopback unless told otherwise; with a shared token (read from the environment variable
+  :data:`TOKEN_ENV` by the command) a client must send ``Authorization: Bearer <token>`` or the
+  handshake is refused (HTTP 401) before any message is read.
+- On connect it sends the ``metadata`` message; then each request gets exactly one reply, in order.
+  Requests of one connection are served one at a time; inference runs in one worker thread, so the
+  requests of several clients queue for the model while the event loop keeps reading and answering
+  malformed ones.
+- A malformed, oversized (over ``max_message_bytes``) or wrong-shaped request gets an ``error``
+  reply and the connection stays open. A frame over ``HARD_LIMIT_FACTOR`` times the limit is
+  refused by the websocket layer itself (close code 1009): it cannot be answered without first
+  buffering it whole.
+- ``stop`` (SIGTERM / SIGINT in the command) closes every connection with code 1001, waits for the
+  request in progress and returns.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import contextlib
+import hmac
+import http
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from websockets.asyncio.server import Server, ServerConnection, serve
+from websockets.exceptions import ConnectionClosed
+from websockets.http11 import Request, Response
+
+from motiontrans.deploy.protocol import (
+    ObservationSpec,
+    chunk_to_wire,
+    error_reply,
+    observation_from_wire,
+    request_id,
+    request_type,
+    reset_seed,
+)
+from motiontrans.deploy.session import PolicySession
+from motiontrans.deploy.wire import MAX_MESSAGE_BYTES, WireError, pack, unpack
+from motiontrans.errors import MotionTransError
+from motiontrans.policy.policy import Policy
+
+TOKEN_ENV = "MOTIONTRANS_POLICY_TOKEN"
+HARD_LIMIT_FACTOR = 4
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8000
+
+
+@dataclass(frozen=True)
+class ServeConfig:
+    host: str = DEFAULT_HOST
+    port: int = DEFAULT_PORT  # 0: the OS picks a free port (the ready line names it)
+    max_message_bytes: int = MAX_MESSAGE_BYTES
+    token: str | None = None  # None or "": no authentication
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.port <= 65535:
+            raise ValueError("port must be in 0..65535")
+        if self.max_message_bytes < 1024:
+            raise ValueError("max_message_bytes must be at least 1024")
+
+
+class PolicyServer:
+    def __init__(self, policy: Policy, metadata: dict[str, Any], config: ServeConfig | None = None) -> None:
+        self.policy = policy
+        self.config = config or ServeConfig()
+        self.metadata = {**metadata, "max_message_bytes": self.config.max_message_bytes}
+        self._metadata_bytes = pack(self.metadata, max_bytes=2**31)
+        self.spec = ObservationSpec.from_wire(metadata["observation"])
+        # One worker: the model serves one request at a time, whoever sent it.
+        self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="policy")
+
+    # -- authentication ---------------------------------------------------------------------------
+    def _check_token(self, connection: ServerConnection, request: Request) -> Response | None:
+        token = self.config.token
+        if not token:
+            return None
+        got = request.headers.get("Authorization", "")
+        if hmac.compare_digest(got.encode(), f"Bearer {token}".encode()):
+            return None
+        return connection.respond(http.HTTPStatus.UNAUTHORIZED, "missing or wrong policy token\n")
+
+    # -- one request --------------------------------------------------------------------------------
+    def _infer(self, session: PolicySession, message: dict[str, Any], received: float) -> dict[str, Any]:
+        """Runs in the worker thread: decode, act, encode (the timing covers all of it)."""
+        obs = observation_from_wire(message.get("observation"), self.spec)
+        decoded = time.perf_counter()
+        chunk, infer_ms = session.act(obs)
+        return {
+            "type": "chunk",
+            "id": request_id(message),
+            "chunk": chunk_to_wire(chunk),
+            "timing": {
+                "decode_ms": (decoded - received) * 1e3,
+                "infer_ms": infer_ms,
+                "server_ms": (time.perf_counter() - received) * 1e3,
+            },
+        }
+
+    async def _reply(self, session: PolicySession, data: str | bytes) -> bytes:
+        received = time.perf_counter()
+        message: Any = None
+        try:
+            if isinstance(data, str):
+                raise WireError("wire.text", "send binary msgpack frames, not text")
+            message = unpack(data, max_bytes=self.config.max_message_bytes)
+            kind = request_type(message)
+            if kind == "reset":
+                session.reset(reset_seed(message))
+                reply: dict[str, Any] = {"type": "ok", "id": request_id(message)}
+            else:
+                loop = asyncio.get_running_loop()
+                reply = await loop.run_in_executor(self._pool, self._infer, session, message, received)
+        except WireError as exc:
+            reply = error_reply(request_id(message), exc.code, exc.problem)
+        except (MotionTransError, ValueError) as exc:
+            reply = error_reply(request_id(message), "policy.input", str(exc))
+        except Exception as exc:  # the server outlives any one request; the client learns why
+            reply = error_reply(request_id(message), "server.internal", f"{type(exc).__name__}: {exc}")
+        try:
+            return pack(reply, max_bytes=self.config.max_message_bytes)
+        except WireError as exc:
+            return pack(error_reply(request_id(message), exc.code, exc.problem))
+
+    async def _handle(self, connection: ServerConnection) -> None:
+        session = PolicySession(self.policy)
+        with contextlib.suppress(ConnectionClosed):
+            await connection.send(self._metadata_bytes)
+            async for data in connection:
+                await connection.send(await self._reply(session, data))
+
+    # -- lifecycle ------------------------------------------------------------------------------------
+    async def run(self, stop: asyncio.Event, on_ready: Callable[[str], None]) -> None:
+        """Serve until ``stop`` is set; ``on_ready(url)`` once listening (the bound port)."""
+        server: Server
+        async with serve(
+            self._handle,
+            self.config.host,
+            self.config.port,
+            process_request=self._check_token,
+            max_size=HARD_LIMIT_FACTOR * self.config.max_message_bytes,
+            compression=None,  # arrays and JPEGs do not deflate; compressing costs latency
+        ) as server:
+            host, port = server.sockets[0].getsockname()[:2]
+            on_ready(f"ws://{_url_host(host)}:{port}")
+            await stop.wait()
+            server.close(close_connections=True)
+            await server.wait_closed()
+        self._pool.shutdown(wait=True)
+
+
+def _url_host(host: str) -> str:
+    return f"[{host}]" if ":" in host else host
+
+
+class ServerThread:
+    """A :class:`PolicyServer` on its own event loop in a background thread (tests, benchmarks,
+    an evaluation that serves its own checkpoint on loopback). ``url`` once started."""
+
+    def __init__(self, server: PolicyServer) -> None:
+        self.server = server
+        self.url = ""
+        self._ready = threading.Event()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._stop: asyncio.Event | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._main, name="policy-server", daemon=True)
+
+    def _main(self) -> None:
+        async def main() -> None:
+            self._loop = asyncio.get_running_loop()
+            self._stop = asyncio.Event()
+            await self.server.run(self._stop, self._on_ready)
+
+        try:
+            asyncio.run(main())
+        except BaseException as exc:  # reported by start()
+            self._error = exc
+            self._ready.set()
+
+    def _on_ready(self, url: str) -> None:
+        self.url = url
+        self._ready.set()
+
+    def start(self, timeout: float = 60.0) -> ServerThread:
+        self._thread.start()
+        if not self._ready.wait(timeout) or self._error is not None:
+            raise RuntimeError(f"policy server did not start: {self._error!r}")
+        return self
+
+    def stop(self) -> None:
+        if self._loop is not None and self._stop is not None:
+            self._loop.call_soon_threadsafe(self._stop.set)
+        self._thread.join()
+
+    def __enter__(self) -> ServerThread:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
