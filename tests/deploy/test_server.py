@@ -15,10 +15,13 @@ from websockets.exceptions import ConnectionClosedOK, InvalidStatus
 from websockets.sync.client import connect
 
 from motiontrans.deploy.client import LocalPolicy, PolicyServerError, RemotePolicy
+from motiontrans.deploy.loop import ControlLoop
 from motiontrans.deploy.protocol import PROTOCOL_VERSION, observation_to_wire
+from motiontrans.deploy.robot import ManualClock
 from motiontrans.deploy.server import TOKEN_ENV, PolicyServer, ServeConfig, ServerThread
 from motiontrans.deploy.wire import MAX_MESSAGE_BYTES, pack, unpack
 from tests.deploy.conftest import observation
+from tests.deploy.fakes import FakeRobot
 from tests.deploy.helpers import ServerProcess
 
 
@@ -98,6 +101,23 @@ def test_several_clients_each_get_their_own_sequence(
         local_policy.reset(seed)
         for step in range(2):
             assert _same_chunk(got[seed][step], local_policy.infer(observation(step)).chunk)
+
+
+def test_a_rollout_through_the_server_equals_the_in_process_one(
+    server: ServerProcess, local_policy: LocalPolicy
+) -> None:
+    """The same loop, robot and seed: served and in-process give the same commands, bit for bit."""
+    runs = []
+    for link in (RemotePolicy(server.url), local_policy):
+        clock = ManualClock()
+        robot = FakeRobot(clock)
+        log = ControlLoop(robot, link, clock).run("place_box", seed=11, ticks=20)
+        assert [e.tick for e in log.of_kind("plan")] == [0, 16]
+        runs.append(np.stack([np.concatenate([c.wrist_pose.ravel(), c.hand_joints]) for c in robot.commands]))
+        if isinstance(link, RemotePolicy):
+            link.close()
+    assert runs[0].shape == (20, 22)
+    assert np.array_equal(runs[0], runs[1])
 
 
 def _error(ws, data: bytes | str) -> dict:

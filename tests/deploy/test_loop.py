@@ -1,0 +1,125 @@
+"""The control loop on virtual time with a fake robot and a fake policy: which ticks plan, which
+set-points go out (exactly), what latency, failures and the watchdog do."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from motiontrans.deploy.executor import ExecutorConfig
+from motiontrans.deploy.loop import ControlLoop, LoopConfig, PlanRequest, ThreadedPlanner
+from motiontrans.deploy.robot import ManualClock
+from motiontrans.deploy.safety import SafetyConfig
+from tests.deploy.conftest import observation
+from tests.deploy.fakes import START, FakePolicy, FakeRobot
+
+W = np.exp(-0.1)
+# A box far larger than the fake chunks' x values, no speed limit: set-points pass unchanged.
+OPEN = SafetyConfig(workspace_min=(-1e6, -1e6, -1e6), workspace_max=(1e6, 1e6, 1e6), max_speed_m_s=None)
+
+
+def _loop(policy: FakePolicy, clock: ManualClock, **executor: object) -> tuple[ControlLoop, FakeRobot]:
+    robot = FakeRobot(clock)
+    config = LoopConfig(executor=ExecutorConfig(**executor), safety=OPEN)  # type: ignore[arg-type]
+    return ControlLoop(robot, policy, clock, config), robot
+
+
+def _xs(robot: FakeRobot) -> list[float]:
+    return [float(c.wrist_pose[0, 3]) for c in robot.commands]
+
+
+def test_plans_every_8_steps_and_ensembles_the_overlap() -> None:
+    clock = ManualClock()
+    policy = FakePolicy(clock)
+    loop, robot = _loop(policy, clock)
+    log = loop.run("place_box", seed=5, ticks=40)
+    assert robot.resets == [("place_box", 5)] and policy.seeds == [5]
+    assert [e.tick for e in log.of_kind("plan")] == [0, 16, 32]
+    assert log.ticks == list(range(40)) and clock.now() == pytest.approx(39 / 20)
+    xs = _xs(robot)
+    # chunk 0: x = i at step i + 1; the observed start is the origin of the first interpolation
+    assert xs[:4] == [START[0], (START[0] + 0.0) / 2, 0.0, 0.5]
+    assert xs[16] == 7.0  # step 8: only chunk 0
+    assert xs[18] == pytest.approx((8.0 + W * 100.0) / (1 + W), abs=1e-12)  # step 9: chunks 0 and 1
+    assert log.hold_ticks == 0
+    # proprio history at policy steps: the first observation repeats the start; the second holds
+    # steps 7 and 8, observed at ticks 14 and 16 (the perfect-tracking robot reports the set-point
+    # of the tick before)
+    first, second = policy.observations[:2]
+    assert np.array_equal(first.wrist_poses[0], first.wrist_poses[1])
+    assert [p[0, 3] for p in second.wrist_poses] == [xs[13], xs[15]]
+    assert robot.observed[:3] == [True, True, False]  # reset, tick 0, tick 1 (no image off-step)
+
+
+def test_latency_skips_ticks_and_drops_past_actions() -> None:
+    clock = ManualClock()
+    policy = FakePolicy(clock, latency_s=0.25)  # 5 ticks = 2.5 steps
+    loop, robot = _loop(policy, clock)
+    log = loop.run("place_box", seed=0, ticks=12)
+    plan = log.of_kind("plan")[0]
+    assert (plan.tick, plan.detail["obs_step"], plan.detail["dropped"]) == (5, 0, 1)
+    assert log.ticks[:3] == [5, 6, 7]  # ticks 1-4 went by during the blocking request
+    assert _xs(robot)[:3] == [1.5, 2.0, 2.5]  # tick 5 = step 2.5: between actions 1 and 2
+
+
+def test_without_compensation_the_late_chunk_runs_late() -> None:
+    clock = ManualClock()
+    policy = FakePolicy(clock, latency_s=0.25)
+    loop, robot = _loop(policy, clock, latency_compensation=False)
+    log = loop.run("place_box", seed=0, ticks=12)
+    assert log.of_kind("plan")[0].detail["dropped"] == 0
+    assert robot.commands[0].hold  # tick 5: step 2 has no target yet (the chunk starts at step 3)
+    assert _xs(robot)[1:3] == [0.0, 0.5]  # action 0 (meant for step 1) at step 3
+
+
+def test_watchdog_holds_the_last_safe_command_when_the_policy_fails() -> None:
+    clock = ManualClock()
+    policy = FakePolicy(clock, fail_from=1)
+    loop, robot = _loop(policy, clock)
+    log = loop.run("place_box", seed=0, ticks=40)
+    errors = log.of_kind("policy_error")
+    assert [e.tick for e in errors[:3]] == [16, 18, 20]  # asked again at every step boundary
+    assert "the model fell over" in errors[0].detail["error"]
+    holds = log.of_kind("hold")
+    assert [e.tick for e in holds] == [33] and holds[0].detail == {"step": 16}
+    assert log.hold_ticks == 40 - 33
+    last_safe = robot.commands[32]
+    assert float(last_safe.wrist_pose[0, 3]) == 15.0 and not last_safe.hold
+    for held in robot.commands[33:]:
+        assert held.hold and np.array_equal(held.wrist_pose, last_safe.wrist_pose)
+
+
+def test_commands_are_clamped_in_the_loop() -> None:
+    clock = ManualClock()
+    policy = FakePolicy(clock)
+    robot = FakeRobot(clock)
+    loop = ControlLoop(robot, policy, clock, LoopConfig(safety=SafetyConfig(max_speed_m_s=None)))
+    log = loop.run("place_box", seed=0, ticks=6)
+    assert {r for e in log.of_kind("clamp") for r in e.detail["reasons"]} == {"workspace"}
+    assert all(0.15 <= float(c.wrist_pose[0, 3]) <= 0.80 for c in robot.commands)
+
+
+def test_threaded_planner_never_blocks_the_loop() -> None:
+    gate = threading.Event()
+
+    class Blocking(FakePolicy):
+        def infer(self, obs):  # type: ignore[no-untyped-def]
+            gate.wait()
+            return super().infer(obs)
+
+    policy = Blocking()
+    planner = ThreadedPlanner(policy)
+    try:
+        planner.submit(PlanRequest(observation(), 0, 0))
+        assert planner.busy() and planner.poll() is None
+        with pytest.raises(RuntimeError, match="in flight"):
+            planner.submit(PlanRequest(observation(), 1, 2))
+        gate.set()
+        result = planner.wait(timeout=60)
+        assert result is not None and result.plan is not None and not planner.busy()
+        assert float(result.plan.chunk.states[0, 0]) == 0.0
+    finally:
+        gate.set()
+        planner.close()
