@@ -180,14 +180,11 @@ class ControlLoop:
         policy: PolicyLink,
         clock: Clock,
         config: LoopConfig | None = None,
-        *,
-        sink: TickSink | None = None,
     ) -> None:
         self.robot = robot
         self.policy = policy
         self.clock = clock
         self.config = config or LoopConfig()
-        self.sink = sink
         self.safety = SafetyBox(self.config.safety)
         obs_spec = policy.metadata["observation"]
         self.proprio_horizon = int(obs_spec["wrist_poses"]["shape"][0])
@@ -204,8 +201,10 @@ class ControlLoop:
         ticks: int,
         *,
         should_stop: Callable[[int, RobotFrame], bool] | None = None,
+        sink: TickSink | None = None,
     ) -> EpisodeLog:
-        """One episode of at most ``ticks`` control ticks (``should_stop`` may end it earlier)."""
+        """One episode of at most ``ticks`` control ticks (``should_stop`` may end it earlier);
+        ``sink`` sees every commanded tick (the rollout recorder)."""
         cfg = self.config.executor
         dt = 1.0 / cfg.control_hz
         executor = ChunkExecutor(cfg, self.policy.action_spec)
@@ -225,7 +224,7 @@ class ControlLoop:
                 if n >= ticks:
                     break
                 boundary = n % executor.r == 0
-                want_image = boundary or bool(self.sink and self.sink.wants_images)
+                want_image = boundary or bool(sink and sink.wants_images)
                 frame = self.robot.observe(image=want_image)
                 if boundary:
                     frames.append(frame)
@@ -262,8 +261,8 @@ class ControlLoop:
                 self.robot.command(command)
                 log.ticks.append(n)
                 log.commands.append(command)
-                if self.sink is not None:
-                    self.sink.on_tick(n, frame, command)
+                if sink is not None:
+                    sink.on_tick(n, frame, command)
                 if should_stop is not None and should_stop(n, frame):
                     break
                 n += 1

@@ -26,13 +26,16 @@ from motiontrans.geometry import FloatArray
 class RobotFrame:
     """One sample of the robot: ``image`` (RGB uint8 (H, W, 3), or None when not asked for),
     ``wrist_pose`` (4, 4) hand base in the camera frame, ``hand_joints`` (6,) model radians,
-    ``T_base_camera`` (4, 4) the camera in the robot base, ``t`` the robot clock (s)."""
+    ``T_base_camera`` (4, 4) the camera in the robot base, ``t`` the robot clock (s); the arm's
+    measured joints ``arm_q`` / ``arm_dq`` (7,) where the robot reports them (recordings need them)."""
 
     t: float
     image: NDArray[np.uint8] | None
     wrist_pose: FloatArray
     hand_joints: FloatArray
     T_base_camera: FloatArray
+    arm_q: FloatArray | None = None
+    arm_dq: FloatArray | None = None
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,8 @@ class FakeRobot:
         rng = np.random.default_rng([self._seed, len(self.commands)])
         frame = rng.integers(0, 256, (*self.image_size, 3), dtype=np.uint8) if image else None
         t = self.clock.now() if self.clock else 0.0
-        return RobotFrame(t, frame, np.asarray(pose), np.asarray(hand), np.eye(4))
+        q = np.linspace(-0.5, 0.5, 7) + 0.01 * len(self.commands)  # a plausible arm, for recordings
+        return RobotFrame(t, frame, np.asarray(pose), np.asarray(hand), np.eye(4), q, np.zeros(7))
 
     def command(self, command: RobotCommand) -> None:
         self.commands.append(command)
