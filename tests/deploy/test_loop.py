@@ -123,3 +123,23 @@ def test_threaded_planner_never_blocks_the_loop() -> None:
     finally:
         gate.set()
         planner.close()
+
+
+def test_loop_config_maps_from_a_params_section() -> None:
+    from motiontrans.config import from_mapping
+    from motiontrans.errors import ConfigError
+
+    section = {
+        "planner": "thread",
+        "executor": {"ensemble": False, "execute_steps": 4},
+        "safety": {
+            "workspace_min": [0.1, -0.2, 0.0],
+            "workspace_max": [0.9, 0.9, 0.7],
+            "max_speed_m_s": None,
+        },
+    }
+    config = from_mapping(LoopConfig, section, "deploy")
+    assert config.planner == "thread" and config.executor.execute_steps == 4 and not config.executor.ensemble
+    assert config.safety.workspace_min == (0.1, -0.2, 0.0) and config.safety.max_speed_m_s is None
+    with pytest.raises(ConfigError, match="unknown planner 'fast'"):
+        from_mapping(LoopConfig, {"planner": "fast"}, "deploy")
