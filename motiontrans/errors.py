@@ -20,9 +20,7 @@ class ConfigError(MotionTransError):
 class SessionError(MotionTransError):
     """A recording or session artifact is unusable; carries a machine-readable code."""
 
-    def __init__(
-        self, path: Path | str, problem: str, *, code: str, session_id: str | None = None
-    ) -> None:
+    def __init__(self, path: Path | str, problem: str, *, code: str, session_id: str | None = None) -> None:
         self.path = Path(path)
         self.problem = problem
         self.code = code

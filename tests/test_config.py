@@ -32,8 +32,15 @@ class Outer:
 def test_maps_nested_values_exactly() -> None:
     cfg = from_mapping(
         Outer,
-        {"name": "x", "episodes": 3, "size": [320, 180], "tasks": ["a", "b"], "inner": {"alpha": 1},
-         "factors": {"bread_bucket": 2}, "out": "data/raw"},
+        {
+            "name": "x",
+            "episodes": 3,
+            "size": [320, 180],
+            "tasks": ["a", "b"],
+            "inner": {"alpha": 1},
+            "factors": {"bread_bucket": 2},
+            "out": "data/raw",
+        },
     )
     assert cfg == Outer("x", 3, (320, 180), ("a", "b"), Inner(1.0, "vector"), cfg.factors, Path("data/raw"))
     assert dict(cfg.factors) == {"bread_bucket": 2.0}

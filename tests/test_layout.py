@@ -112,7 +112,15 @@ def test_package_never_imports_tests():
 
 
 def test_pipeline_does_not_import_the_simulator():
-    allowed = frozenset({"motiontrans/sim/", "motiontrans/evaluate/", "motiontrans/testing/", *SIM_STAGES})
+    allowed = frozenset(
+        {
+            "motiontrans/sim/",
+            "motiontrans/evaluate/",
+            "motiontrans/deploy/sheet.py",  # real-robot rubric sheets score by the tasks' rubrics
+            "motiontrans/testing/",
+            *SIM_STAGES,
+        }
+    )
     found = violations(_sources("motiontrans", "stages", "flows"), "motiontrans.sim", allowed)
     assert not found, "pipeline code must not depend on motiontrans.sim:\n" + "\n".join(found)
 
