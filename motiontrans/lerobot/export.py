@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +29,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
-from motiontrans.dataset.imagestore import ImageStoreReader
 from motiontrans.dataset.images import decode_rgb_into
+from motiontrans.dataset.imagestore import ImageStoreReader
 from motiontrans.dataset.loader import LoaderConfig, cotrain_weights, read_info
 from motiontrans.dataset.schema import (
     EMBODIMENTS,
@@ -66,7 +66,7 @@ class ExportConfig:
     """Params section ``export_lerobot``; ``loader`` is the shared section (its cotraining alpha and
     weighting give ``cotrain_weight``; its selections are not applied: every episode is exported)."""
 
-    loader: LoaderConfig = LoaderConfig()
+    loader: LoaderConfig = field(default_factory=LoaderConfig)
     images: str = "jpeg"  # IMAGE_MODES: "jpeg" (bytes as they are) | "video" (AV1 mp4)
     camera: str = "zed_left"  # the image feature is observation.images.<camera>
     robot_type: str = "franka_inspire"
@@ -123,13 +123,17 @@ def _ints(table: pa.Table, name: str) -> NDArray[np.int64]:
 def read_shards(root: Path) -> _Shards:
     root = Path(root)
     info = read_info(root)  # raises a one-line SessionError for a missing or foreign info.json
-    tables = []
-    for rel in (FRAMES_FILE, EPISODES_FILE, TASKS_FILE):
-        path = root / rel
-        if not path.is_file():
-            raise SessionError(path, "shard file missing", code="lerobot.missing_input")
-        tables.append(pq.read_table(path))
-    return _Shards(root, info, *tables, ImageStoreReader(root / IMAGES_STORE))
+    for rel in (FRAMES_FILE, EPISODES_FILE, TASKS_FILE, IMAGES_STORE):
+        if not (root / rel).exists():
+            raise SessionError(root / rel, "shard file missing", code="lerobot.missing_input")
+    return _Shards(
+        root,
+        info,
+        pq.read_table(root / FRAMES_FILE),
+        pq.read_table(root / EPISODES_FILE),
+        pq.read_table(root / TASKS_FILE),
+        ImageStoreReader(root / IMAGES_STORE),
+    )
 
 
 def next_state_actions(state: NDArray[np.float64], ends: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -351,7 +355,7 @@ def _int_fps(shards: _Shards) -> int:
             f"fps {fps} is not a positive integer (LeRobot's fps is)",
             code="lerobot.fps",
         )
-    return int(round(fps))
+    return round(fps)
 
 
 def _features(shards: _Shards, config: ExportConfig) -> dict[str, Any]:
@@ -574,7 +578,7 @@ def _motiontrans_meta(shards: _Shards, config: ExportConfig) -> dict[str, Any]:
         "lerobot_codebase_version": L.CODEBASE_VERSION,
         "source_format": shards.info["format"],
         "source_format_version": shards.info["format_version"],
-        "state_frame": "robot hand base in the camera frame (OpenCV optical); rot6d = first two rotation rows",
+        "state_frame": "robot hand base in the camera frame (OpenCV optical); rot6d: first two rows",
         "state_names": list(STATE_NAMES),
         "hand_names": list(HAND_NAMES),
         "hand_units": "robot model joint radians (0 = open), not the Inspire hardware radians",
