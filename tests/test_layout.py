@@ -185,9 +185,20 @@ def import_closure(module: str) -> set[str]:
     return {_rel(p) for n in seen if (p := _module_file(n)) is not None}
 
 
+# The default target, then the dvc.yaml files of stages kept out of it (their stages set wdir: ..
+# so that their paths are relative to the repository root like the default target's).
+DVC_FILES = ("dvc.yaml", "exports/dvc.yaml")
+
+
 def _stages() -> list[tuple[str, dict]]:
-    document = yaml.safe_load((ROOT / "dvc.yaml").read_text())
-    return [(name, stage.get("do", stage)) for name, stage in document["stages"].items()]
+    stages = []
+    for rel in DVC_FILES:
+        document = yaml.safe_load((ROOT / rel).read_text())
+        for name, stage in document["stages"].items():
+            body = stage.get("do", stage)
+            assert rel == "dvc.yaml" or body.get("wdir") == "..", f"{rel}: stage {name} needs wdir: .."
+            stages.append((name, body))
+    return stages
 
 
 def _covered(path: str, deps: list[str]) -> bool:
