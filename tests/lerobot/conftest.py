@@ -54,7 +54,9 @@ def robot_episode(episode: int, n: int) -> dict[str, np.ndarray]:
     t = np.arange(n) / ROBOT_FPS
     q = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8]) + 0.1 * np.sin(t[:, None] + rng.uniform(0, 3, 7))
     position = np.array([0.45, 0.0, 0.3]) + 0.05 * np.sin(t[:, None] + rng.uniform(0, 3, 3))
-    quat = Rotation.from_rotvec(np.pi * np.array([1.0, 0.0, 0.0]) + 0.1 * np.sin(t)[:, None] * [0, 1, 0]).as_quat()
+    quat = Rotation.from_rotvec(
+        np.pi * np.array([1.0, 0.0, 0.0]) + 0.1 * np.sin(t)[:, None] * [0, 1, 0]
+    ).as_quat()
     hand = 0.5 + 0.3 * np.sin(t[:, None] + rng.uniform(0, 3, 6))
     state = np.concatenate([q, position, quat, hand], axis=1)
     action = np.concatenate([np.roll(position, -1, 0), np.roll(quat, -1, 0), np.roll(hand, -1, 0)], axis=1)
@@ -72,7 +74,9 @@ def write_robot_dataset(
     """A LeRobot v3.0 dataset of a Franka + Inspire hand, one data file; returns what it holds."""
     names = state_names if state_names is not None else STATE_NAMES
     tasks = ["Put the bread on the pad.", "Press the mouse."]
-    columns: dict[str, list[Any]] = {k: [] for k in ("state", "action", "image", "t", "frame", "episode", "task")}
+    columns: dict[str, list[Any]] = {
+        k: [] for k in ("state", "action", "image", "t", "frame", "episode", "task")
+    }
     episodes = []
     start = 0
     for e, n in enumerate(lengths):
