@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -305,6 +306,9 @@ def _write_video(
     shards: _Shards, config: ExportConfig, group: _FileGroup, root: Path
 ) -> dict[int, dict[str, Any]]:
     av = _require_av1()
+    # SVT-AV1 prints its whole configuration (~70 lines a file) to stderr: errors only, unless the
+    # caller set its log level
+    os.environ.setdefault("SVT_LOG", "1")
     chunk, file = L.chunk_file(group.number, config.chunks_size)
     rel = L.video_path(config.image_key, chunk, file)
     path = root / rel

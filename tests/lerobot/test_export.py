@@ -17,7 +17,13 @@ from motiontrans.dataset.schema import STATE_NAMES
 from motiontrans.dataset.stats import summarize
 from motiontrans.errors import SessionError
 from motiontrans.lerobot import layout as L
-from motiontrans.lerobot.export import ExportConfig, _file_groups, export_lerobot, next_state_actions
+from motiontrans.lerobot.export import (
+    ExportConfig,
+    _file_groups,
+    _hist_quantile,
+    export_lerobot,
+    next_state_actions,
+)
 
 KEY = "observation.images.zed_left"
 
@@ -138,3 +144,11 @@ def test_a_folder_without_shard_meta_is_refused_in_one_line(tmp_path: Path) -> N
     message = str(caught.value)
     assert "\n" not in message and "meta/info.json" in message
     assert not (tmp_path / "out").exists()
+
+
+def test_image_quantiles_from_histograms_equal_numpys() -> None:
+    rng = np.random.default_rng(3)
+    values = rng.integers(0, 256, 997)
+    counts = np.bincount(values, minlength=256)
+    for q in (0.0, 0.01, 0.1, 0.5, 0.9, 0.99, 1.0):
+        assert _hist_quantile(counts, q) == pytest.approx(float(np.quantile(values, q)), abs=1e-12)
