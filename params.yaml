@@ -171,3 +171,13 @@ finetune:                           # few-shot: the trained policy + N robot dem
   warmup_steps: 6
   checkpoint_every: 30
   seed: 0
+
+export_lerobot:                     # the shards as a LeRobotDataset v3.0 folder (exports/dvc.yaml, not in plain dvc repro)
+  images: jpeg                      # jpeg (the JPEG bytes as they are) | video (AV1 mp4 through PyAV)
+  camera: zed_left                  # the image feature is observation.images.zed_left
+  robot_type: franka_inspire
+  chunks_size: 1000                 # LeRobot's defaults (datasets/utils.py)
+  data_files_size_in_mb: 100
+  video_files_size_in_mb: 200
+  video_crf: 30
+  video_gop: 2
