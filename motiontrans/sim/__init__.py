@@ -17,3 +17,7 @@ Modules, bottom up:
 - :mod:`.headset` / :mod:`.calibration_session` the headset, its ZED mount and calibration sessions;
 - :mod:`.recorders` robot and human sessions as MCAP + ``.truth.json``; :mod:`.synth` the stage.
 """
+
+from motiontrans.sim.env import register_env as _register_env
+
+_register_env()

@@ -22,12 +22,36 @@ from motiontrans.sim.tasks import STYLES, Arrangement, Task
 from motiontrans.sim.world import Placement, World
 
 
+def seed_text(*parts: object) -> str:
+    """The text a seed is hashed from: its parts joined by "/"."""
+    return "/".join(str(p) for p in parts)
+
+
+def _sequence(text: str) -> np.random.SeedSequence:
+    words = np.frombuffer(hashlib.sha256(text.encode()).digest(), dtype=np.uint32)
+    return np.random.SeedSequence([int(w) for w in words])
+
+
 def episode_seed(seed: int, *parts: object) -> np.random.SeedSequence:
     """A SeedSequence for (config seed, task, episode index, ...): stable across runs and
-    platforms (hash of the text, not Python's salted ``hash``)."""
-    text = "/".join(str(p) for p in (seed, *parts)).encode()
-    words = np.frombuffer(hashlib.sha256(text).digest(), dtype=np.uint32)
-    return np.random.SeedSequence([int(w) for w in words])
+    platforms (hash of the text, not Python's salted ``hash``). Every seed that makes data starts
+    its text with the integer config seed."""
+    return _sequence(seed_text(int(seed), *parts))
+
+
+# Evaluation arrangements hash texts that start with this word. A data seed's text starts with an
+# integer (``episode_seed``), so no evaluation text equals a data text: the two seed sets are
+# disjoint by construction, whatever the seeds and tasks.
+EVALUATION_NAMESPACE = "evaluate"
+
+
+def evaluation_seed(seed_set: int, *parts: object) -> np.random.SeedSequence:
+    """A SeedSequence for evaluation arrangement (seed set, task, index, ...)."""
+    return _sequence(seed_text(EVALUATION_NAMESPACE, int(seed_set), *parts))
+
+
+def evaluation_rng(seed_set: int, *parts: object) -> np.random.Generator:
+    return np.random.default_rng(evaluation_seed(seed_set, *parts))
 
 
 def episode_rng(seed: int, *parts: object) -> np.random.Generator:

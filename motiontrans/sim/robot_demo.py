@@ -11,6 +11,7 @@ position servos; the physics runs at 500 Hz in between, with servo targets inter
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -222,6 +223,10 @@ class RobotController:
         self.hand_cmd = np.zeros(6)
         self.tick = 0
         self.max_ik_error = 0.0
+        self.last_ik_error = 0.0
+        # Seconds spent in IK and in physics (the evaluator's cost breakdown; never read back into
+        # the simulation, so timing cannot change a rollout).
+        self.seconds = {"ik": 0.0, "physics": 0.0}
 
     def reset(self, T_world_handbase: FloatArray, hand_q: FloatArray, settle_s: float = 0.3) -> RobotTick:
         """Teleport the arm to a hand-base pose (IK from the rest posture), let props settle, and
@@ -241,6 +246,7 @@ class RobotController:
         self.q_cmd, self.hand_cmd = q, hand
         self.tick = 0
         self.max_ik_error = 0.0
+        self.last_ik_error = 0.0
         return self._state("start")
 
     def step_flange(self, T_base_flange_cmd: FloatArray, hand_cmd: FloatArray, label: str = "") -> RobotTick:
@@ -252,7 +258,11 @@ class RobotController:
         """One 20 Hz tick towards a commanded world hand-base pose and hand joints."""
         rig = self.rig
         mj, m, d = rig._mj, rig.world.model, rig.world.data
+        t0 = time.perf_counter()
         q_new, err = rig.ik(T_world_handbase, self.q_cmd)
+        t1 = time.perf_counter()
+        self.seconds["ik"] += t1 - t0
+        self.last_ik_error = err
         self.max_ik_error = max(self.max_ik_error, err)
         q_prev, hand_prev = self.q_cmd, self.hand_cmd
         self.q_cmd = q_new
@@ -264,6 +274,7 @@ class RobotController:
             mj.mj_step(m, d, SUBSTEPS // CTRL_CHUNKS)
         mj.mj_forward(m, d)  # positions of the state just reached (mj_step leaves them stale)
         self.assist.update(robot_closure(self.hand_cmd))
+        self.seconds["physics"] += time.perf_counter() - t1
         self.tick += 1
         return self._state(label)
 

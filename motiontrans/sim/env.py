@@ -1,0 +1,343 @@
+"""``MotionTrans-v0``: the Franka + Inspire in a task's world, as a Gymnasium environment.
+
+The same robot as the scripted robot demos: the action (absolute hand-base pose in the camera frame
++ the 6 hand joints) goes through :class:`~motiontrans.sim.robot_demo.RobotController` (IK, 20 Hz
+position servos, the grasp assist with ``GRASP_RULE``). The robot's geoms collide with the table
+and the props (``motiontrans.robots.mjcf``), so a command into the table stops at it.
+
+- ``reset(seed=i)`` draws evaluation arrangement ``i`` of the env's ``seed_set`` (seeds from
+  :func:`~motiontrans.sim.episode.evaluation_rng`, disjoint from every seed that made data): the
+  fixed ZED's pose (as in robot sessions), the task props, clutter, lights, and the robot's start,
+  the start of the scripted robot demonstration of that arrangement. ``options`` may replace the
+  arrangement, the camera and the start (replay of a human session).
+- ``step`` returns ``terminated`` on success (held for ``success_hold_s``) or when the command is
+  out of reach (IK position error above ``unreachable_m``: failure ``unreachable``), and
+  ``truncated`` at the time limit (failure ``timeout``). The last step's ``info`` holds the rubric
+  report.
+
+Observation (what the robot's camera and joints give): ``image`` the raw camera frame (RGB,
+``width`` x ``height``), ``wrist_pose`` the measured hand base in the camera frame (OpenCV optical,
+4x4), ``hand_joints`` the measured hand joints (model radians, hardware order). Action: a 15-vector
+state (position 3, rot6d 6 (first two rows), hand 6), the dataset's ``STATE_NAMES`` layout.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from motiontrans.dataset.poses import pose_from_state, state_from_pose
+from motiontrans.dataset.schema import HAND_SLICE, STATE_DIM
+from motiontrans.errors import ConfigError
+from motiontrans.geometry import FloatArray, invert
+from motiontrans.robots import params as RP
+from motiontrans.sim.camera import CameraIntrinsics
+from motiontrans.sim.episode import evaluation_rng, place_distractors
+from motiontrans.sim.grasp import robot_closure
+from motiontrans.sim.motion import Trajectory, build_trajectory
+from motiontrans.sim.progress import ProgressReport, Trace
+from motiontrans.sim.recorders import robot_camera_pose
+from motiontrans.sim.robot_demo import (
+    ROBOT_HZ,
+    RobotController,
+    RobotRig,
+    RobotTick,
+    robot_hand_q,
+    wrist_for,
+)
+from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES, light_jitter
+from motiontrans.sim.tasks import STYLES, TASKS, Arrangement, Task
+from motiontrans.sim.world import Placement, World
+
+ENV_ID = "MotionTrans-v0"
+FAILURE_TIMEOUT = "timeout"
+FAILURE_UNREACHABLE = "unreachable"
+_POSITION_BOUND = 3.0  # m, camera frame: the action box (far beyond the arm's reach)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    task: str
+    scene: str = DEFAULT_SCENE
+    width: int = 640  # raw frame; the policy's crop scales with it (dataset.images)
+    height: int = 360
+    seed_set: int = 0
+    max_steps: int | None = None  # None: time_limit_factor x the arrangement's scripted demo
+    time_limit_factor: float = 2.0
+    distractors: bool = True
+    render_images: bool = True  # False: a black image (policies that do not look, fast tests)
+    unreachable_m: float = 0.02
+    success_hold_s: float = 0.25
+    settle_s: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise ConfigError(f"unknown task {self.task!r} (known: {', '.join(TASKS)})")
+        if self.scene not in SCENES:
+            raise ConfigError(f"unknown scene {self.scene!r} (known: {', '.join(SCENES)})")
+        if self.width < 16 or self.height < 16:
+            raise ConfigError("width and height must be >= 16 px")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ConfigError("max_steps must be >= 1")
+        if self.time_limit_factor <= 0:
+            raise ConfigError("time_limit_factor must be positive")
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One reset's draw: what the arrangement is and where the robot starts."""
+
+    task: Task
+    index: int
+    arrangement: Arrangement
+    distractors: Mapping[str, Placement]
+    T_world_camera: FloatArray
+    start_wrist: FloatArray  # world hand-base pose
+    start_hand: FloatArray
+    trajectory: Trajectory | None  # the scripted robot demonstration (None when the start was given)
+    max_steps: int
+    light_scale: FloatArray = field(repr=False, default_factory=lambda: np.ones(0))
+
+    @property
+    def T_camera_world(self) -> FloatArray:  # noqa: N802 - the project's T_a_b naming
+        return invert(self.T_world_camera)
+
+
+def scripted_duration_s(task: Task, arrangement: Arrangement, rng: np.random.Generator) -> tuple[Any, float]:
+    """(plan, duration) of the scripted robot demonstration of an arrangement (no physics)."""
+    plan = task.plan(task, arrangement, rng, STYLES["robot"])
+    start_wrist, start_hand = wrist_for(plan.start), robot_hand_q(plan.start.hand)
+    traj = build_trajectory(list(plan.waypoints), start_wrist, start_hand, wrist_for, robot_hand_q)
+    return plan, traj.duration
+
+
+class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": ROBOT_HZ}  # noqa: RUF012 - gymnasium's attribute
+
+    def __init__(self, task: str, scene: str = DEFAULT_SCENE, render_mode: str | None = None, **options: Any):
+        self.config = EnvConfig(task=task, scene=scene, **options)
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError(f"render_mode {render_mode!r} (supported: rgb_array)")
+        self.render_mode = render_mode
+        self.task = TASKS.get(task)
+        c = self.config
+        self.world = World(
+            SCENES.get(scene),
+            self.task.props,
+            "robot",
+            CameraIntrinsics.zed2_like(c.width, c.height),
+            with_distractors=c.distractors,
+        )
+        self.rig = RobotRig(self.world)
+        self.controller = RobotController(self.rig)
+        self._renderer: Any = None
+        lo, hi = np.asarray(RP.HAND_JOINT_LOWER), np.asarray(RP.HAND_JOINT_UPPER)
+        self.observation_space: Any = spaces.Dict(
+            {
+                "image": spaces.Box(0, 255, (c.height, c.width, 3), dtype=np.uint8),
+                "wrist_pose": spaces.Box(-np.inf, np.inf, (4, 4), dtype=np.float64),
+                "hand_joints": spaces.Box(-math.pi, math.pi, (6,), dtype=np.float64),
+            }
+        )
+        low = np.concatenate([np.full(3, -_POSITION_BOUND), -np.ones(6), lo])
+        high = np.concatenate([np.full(3, _POSITION_BOUND), np.ones(6), hi])
+        self.action_space = spaces.Box(low, high, (STATE_DIM,), dtype=np.float64)
+        self.episode: Episode | None = None
+        self.trace: Trace | None = None
+        self.ticks: list[RobotTick] = []
+        self.seconds = {"render": 0.0, "ik": 0.0, "physics": 0.0, "trace": 0.0}
+        self._steps = 0
+        self._success_run = 0
+        self._image: np.ndarray | None = None
+        self._done = False
+
+    # -- reset --------------------------------------------------------------------------------
+    def draw(self, index: int, options: Mapping[str, Any] | None = None) -> Episode:
+        """The episode of evaluation arrangement ``index`` (a pure function of the seed set, task
+        and index, so every worker draws the same). ``options``: ``arrangement``, ``distractors``,
+        ``T_world_camera``, ``start`` (world hand-base pose, hand joints) and ``max_steps``
+        replace the drawn ones."""
+        opts = dict(options or {})
+        c, task = self.config, self.task
+        rng = evaluation_rng(c.seed_set, task.name, index)
+        # Same order of draws as a recorded robot session: camera, arrangement, clutter, lights, plan.
+        T_world_camera = robot_camera_pose(rng)
+        arrangement = task.arrange(task, rng)
+        distractors = place_distractors(self.world, arrangement, rng) if self.world.distractors else {}
+        lights = light_jitter(rng, self.world.model.nlight)
+        plan, duration = scripted_duration_s(task, arrangement, rng)
+        trajectory: Trajectory | None = None
+        if "arrangement" in opts or "start" in opts:
+            arrangement = opts.get("arrangement", arrangement)
+            distractors = opts.get("distractors", {})
+        if "start" in opts:
+            start_wrist, start_hand = (np.asarray(v, dtype=np.float64) for v in opts["start"])
+        else:
+            if "arrangement" in opts:
+                plan, duration = scripted_duration_s(task, arrangement, rng)
+            start_wrist, start_hand = wrist_for(plan.start), robot_hand_q(plan.start.hand)
+            trajectory = build_trajectory(
+                list(plan.waypoints), start_wrist, start_hand, wrist_for, robot_hand_q
+            )
+        T_world_camera = np.asarray(opts.get("T_world_camera", T_world_camera), dtype=np.float64)
+        max_steps = opts.get("max_steps", c.max_steps)
+        if max_steps is None:
+            max_steps = math.ceil(c.time_limit_factor * duration * ROBOT_HZ)
+        return Episode(
+            task,
+            index,
+            arrangement,
+            dict(distractors),
+            T_world_camera,
+            start_wrist,
+            start_hand,
+            trajectory,
+            int(max_steps),
+            np.asarray(lights, dtype=np.float64),
+        )
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        index = int(seed) if seed is not None else int(self.np_random.integers(2**31))
+        episode = self.draw(index, options)
+        world, task = self.world, self.task
+        world.set_camera_pose(episode.T_world_camera)
+        world.reset({**episode.arrangement.placements, **episode.distractors}, episode.light_scale)
+        for joint, value in task.initial_joints.items():
+            world.set_joint(joint, value)
+        world.forward()
+        # Out of reach start (a replayed human session can start there): the domain error names it.
+        tick = self.controller.reset(episode.start_wrist, episode.start_hand, self.config.settle_s)
+        self.episode = episode
+        self.trace = Trace(tuple(p.name for p in task.props), task.joint_names)
+        self.ticks = [tick]
+        self.seconds = {"render": 0.0, "ik": 0.0, "physics": 0.0, "trace": 0.0}
+        self.controller.seconds = {"ik": 0.0, "physics": 0.0}
+        self._steps = 0
+        self._success_run = 0
+        self._done = False
+        self._record(tick)
+        return self._observation(), {"episode": episode, "max_steps": episode.max_steps}
+
+    # -- step ---------------------------------------------------------------------------------
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self.episode is None or self.trace is None:
+            raise RuntimeError("call reset() before step()")
+        if self._done:
+            raise RuntimeError("the episode has ended: call reset()")
+        state = np.asarray(action, dtype=np.float64).reshape(STATE_DIM)
+        T_world_handbase = self.episode.T_world_camera @ pose_from_state(state)
+        tick = self.controller.step(T_world_handbase, state[HAND_SLICE])
+        self._steps += 1
+        self.ticks.append(tick)
+        self._record(tick)
+        success = self._success_held()
+        unreachable = self.controller.last_ik_error > self.config.unreachable_m
+        terminated = success or unreachable
+        truncated = not terminated and self._steps >= self.episode.max_steps
+        info: dict[str, Any] = {"ik_error_m": self.controller.last_ik_error}
+        if terminated or truncated:
+            self._done = True
+            failure = "" if success else (FAILURE_UNREACHABLE if unreachable else FAILURE_TIMEOUT)
+            report = self.report()
+            info.update(
+                failure=failure,
+                report=report,
+                success=success,
+                score=report.score,
+                steps=self._steps,
+            )
+        return self._observation(), float(success), terminated, truncated, info
+
+    def report(self) -> ProgressReport:
+        """The rubric report of the trace so far; success is the held success ``step`` decides."""
+        assert self.episode is not None and self.trace is not None
+        stages = self.task.evaluate(self.episode.arrangement, self.trace).stages
+        return ProgressReport(stages, self._success_run >= self._hold_ticks)
+
+    @property
+    def _hold_ticks(self) -> int:
+        return max(1, round(self.config.success_hold_s * ROBOT_HZ))
+
+    def _success_held(self) -> bool:
+        assert self.episode is not None and self.trace is not None
+        ok = self.task.success(self.task, self.episode.arrangement, self.trace)
+        self._success_run = self._success_run + 1 if ok else 0
+        return self._success_run >= self._hold_ticks
+
+    def _record(self, tick: RobotTick) -> None:
+        t0 = time.perf_counter()
+        world, rig = self.world, self.rig
+        assert self.trace is not None
+        task = self.task
+        touch = world.touching()
+        self.trace.add(
+            tick.t,
+            rig.frame_point("grasp"),
+            rig.frame_point("tip"),
+            robot_closure(tick.hand_cmd),
+            tick.held,
+            {p.name: world.prop_pose(p.name) for p in task.props},
+            {j: world.joint(j) for j in task.joint_names},
+            {p.name: p.name in touch for p in task.props},
+        )
+        self.seconds["trace"] += time.perf_counter() - t0
+        self.seconds["ik"] = self.controller.seconds["ik"]
+        self.seconds["physics"] = self.controller.seconds["physics"]
+        self._image = None
+
+    # -- observation ----------------------------------------------------------------------------
+    def wrist_state(self) -> FloatArray:
+        """The measured hand base in the camera frame + measured hand joints, as a 15-vector."""
+        return state_from_pose(self._wrist_pose(), self.ticks[-1].hand_q)
+
+    def _wrist_pose(self) -> FloatArray:
+        assert self.episode is not None
+        return self.episode.T_camera_world @ self.rig.hand_base_pose()
+
+    def _frame(self) -> np.ndarray:
+        if self._image is None:
+            c = self.config
+            if not c.render_images:
+                self._image = np.zeros((c.height, c.width, 3), dtype=np.uint8)
+            else:
+                from motiontrans.sim.render import EgoRenderer
+
+                t0 = time.perf_counter()
+                if self._renderer is None:
+                    self._renderer = EgoRenderer(self.world)
+                self.world.update_camera()
+                self._image = self._renderer.rgb().copy()
+                self.seconds["render"] += time.perf_counter() - t0
+        return self._image
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        return {
+            "image": self._frame(),
+            "wrist_pose": self._wrist_pose(),
+            "hand_joints": np.clip(self.ticks[-1].hand_q, -math.pi, math.pi),
+        }
+
+    def render(self) -> np.ndarray | None:
+        return self._frame() if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()
+
+
+def register_env() -> None:
+    """Register ``MotionTrans-v0`` with Gymnasium (idempotent)."""
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="motiontrans.sim.env:MotionTransEnv", disable_env_checker=False)
