@@ -11,7 +11,8 @@ and the props (``motiontrans.robots.mjcf``), so a command into the table stops a
   the start of the scripted robot demonstration of that arrangement. ``options`` may replace the
   arrangement, the camera and the start (replay of a human session).
 - ``step`` returns ``terminated`` on success (held for ``success_hold_s``) or when the command is
-  out of reach (IK position error above ``unreachable_m``: failure ``unreachable``), and
+  out of reach (a full IK solve misses it by more than ``unreachable_m``: failure
+  ``unreachable``), and
   ``truncated`` at the time limit (failure ``timeout``). The last step's ``info`` holds the rubric
   report.
 
@@ -45,6 +46,7 @@ from motiontrans.sim.motion import Trajectory, build_trajectory
 from motiontrans.sim.progress import ProgressReport, Trace
 from motiontrans.sim.recorders import robot_camera_pose
 from motiontrans.sim.robot_demo import (
+    IK_REST_Q,
     ROBOT_HZ,
     RobotController,
     RobotRig,
@@ -59,6 +61,7 @@ from motiontrans.sim.world import Placement, World
 ENV_ID = "MotionTrans-v0"
 FAILURE_TIMEOUT = "timeout"
 FAILURE_UNREACHABLE = "unreachable"
+_FULL_SOLVE_ITERS = 300  # as for the start pose (RobotController.reset)
 _POSITION_BOUND = 3.0  # m, camera frame: the action box (far beyond the arm's reach)
 
 
@@ -142,7 +145,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.observation_space: Any = spaces.Dict(
             {
                 "image": spaces.Box(0, 255, (c.height, c.width, 3), dtype=np.uint8),
-                "wrist_pose": spaces.Box(-np.inf, np.inf, (4, 4), dtype=np.float64),
+                "wrist_pose": spaces.Box(-_POSITION_BOUND, _POSITION_BOUND, (4, 4), dtype=np.float64),
                 "hand_joints": spaces.Box(-math.pi, math.pi, (6,), dtype=np.float64),
             }
         )
@@ -241,7 +244,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.ticks.append(tick)
         self._record(tick)
         success = self._success_held()
-        unreachable = self.controller.last_ik_error > self.config.unreachable_m
+        unreachable = self._unreachable(T_world_handbase)
         terminated = success or unreachable
         truncated = not terminated and self._steps >= self.episode.max_steps
         info: dict[str, Any] = {"ik_error_m": self.controller.last_ik_error}
@@ -263,6 +266,18 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         assert self.episode is not None and self.trace is not None
         stages = self.task.evaluate(self.episode.arrangement, self.trace).stages
         return ProgressReport(stages, self._success_run >= self._hold_ticks)
+
+    def _unreachable(self, T_world_handbase: FloatArray) -> bool:
+        """The per-tick IK (warm-started, a few iterations) may lag behind a far jump of the
+        command; only a command that a full solve cannot reach either, from the current posture
+        nor from the rest posture, is out of reach."""
+        limit = self.config.unreachable_m
+        if self.controller.last_ik_error <= limit:
+            return False
+        for q0 in (self.controller.q_cmd, IK_REST_Q):
+            if self.rig.ik(T_world_handbase, q0, iters=_FULL_SOLVE_ITERS)[1] <= limit:
+                return False
+        return True
 
     @property
     def _hold_ticks(self) -> int:

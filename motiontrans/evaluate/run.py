@@ -1,0 +1,421 @@
+"""An evaluation run: every (task, arrangement) rolled out in parallel worker processes, then the
+outputs of one policy's evaluation folder.
+
+Outputs (``out_dir``):
+
+- ``metrics.json`` — :mod:`motiontrans.evaluate.metrics` (SR and Score per task and the human /
+  robot means);
+- ``rollouts.parquet`` — one row per rollout (:data:`ROLLOUT_SCHEMA`); ``wall_s`` and the
+  ``*_s`` cost columns are measured times, the only columns that differ between equal runs;
+- ``tasks.png`` — SR and Score per task (a DVC image plot);
+- ``table.md`` — the per-task table ``make demo`` prints;
+- ``rollouts/<session id>.mcap`` — each rollout as a robot session (recording format v1);
+- ``contact_sheet.png`` — first / middle / last frame of each rollout.
+
+Rollouts are independent (a worker builds one world per task and reuses it), so the result of a
+rollout does not depend on which worker ran it: arrangements come from the evaluation seed set and
+the index, the policy's noise from (policy seed, task, index).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from motiontrans.errors import ConfigError
+from motiontrans.evaluate.executor import ExecutionConfig
+from motiontrans.evaluate.metrics import RolloutOutcome, write_metrics
+from motiontrans.evaluate.policies import POLICIES, PolicySpec, RolloutPolicy, make_policy
+from motiontrans.evaluate.recording import FrameSampler, RolloutRecorder, Sinks, rollout_session_id
+from motiontrans.evaluate.rollout import RolloutResult, run_rollout
+from motiontrans.io import write_bytes_atomic
+from motiontrans.sim.episode import seed_text
+from motiontrans.sim.robot_demo import ROBOT_HZ
+from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
+from motiontrans.sim.tasks import TASKS
+
+# The embedded default: a few human and robot tasks of the synth set (the demo policy knows them).
+DEFAULT_TASKS = ("bread_bucket", "banana_plate", "press_stapler", "bread_pad", "press_mouse", "push_cube")
+ROLLOUTS_DIR = "rollouts"
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """Params section ``evaluate``."""
+
+    policy: str = "model"  # a POLICIES name: model | scripted | hold
+    tasks: tuple[str, ...] = DEFAULT_TASKS
+    arrangements: int = 10  # per task, as in the paper
+    seed_set: int = 0  # evaluation seed set (disjoint from every data seed by construction)
+    scene: str = DEFAULT_SCENE  # an unseen background: any other scene
+    width: int = 640  # rendered camera frame (the policy's crop scales with it)
+    height: int = 360
+    time_limit_s: float | None = None  # None: time_limit_factor x the task's longest scripted demo
+    time_limit_factor: float = 2.0
+    ensemble: bool = False  # temporal ensembling (4 chunks, weights exp(-0.1 i))
+    execute_steps: int = 8  # policy steps executed before re-planning (of T_A = 16)
+    distractors: bool = True  # the scene's own clutter
+    workers: int = 2  # rollout processes (1: in this process)
+    record: bool = True  # write each rollout as a recording
+    policy_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ConfigError(
+                f"evaluate.policy: unknown policy {self.policy!r} (known: {', '.join(POLICIES)})"
+            )
+        unknown = [t for t in self.tasks if t not in TASKS]
+        if unknown:
+            raise ConfigError(f"evaluate.tasks: unknown task(s) {', '.join(unknown)}")
+        if len(set(self.tasks)) != len(self.tasks) or not self.tasks:
+            raise ConfigError("evaluate.tasks: list each task once, at least one")
+        if self.scene not in SCENES:
+            raise ConfigError(f"evaluate.scene: unknown scene {self.scene!r} (known: {', '.join(SCENES)})")
+        checks = [
+            (self.arrangements >= 1, "arrangements must be >= 1"),
+            (self.workers >= 1, "workers must be >= 1"),
+            (self.time_limit_s is None or self.time_limit_s > 0, "time_limit_s must be positive"),
+            (self.time_limit_factor > 0, "time_limit_factor must be positive"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ConfigError(f"evaluate: {message}")
+        ExecutionConfig(execute_steps=self.execute_steps)  # validates
+
+    def execution(self, action_horizon: int = 16, proprio_horizon: int = 2) -> ExecutionConfig:
+        return ExecutionConfig(
+            action_horizon=action_horizon,
+            execute_steps=min(self.execute_steps, action_horizon),
+            proprio_horizon=proprio_horizon,
+            ensemble=self.ensemble,
+        )
+
+
+@dataclass(frozen=True)
+class Job:
+    task: str
+    index: int
+
+
+@dataclass(frozen=True)
+class JobResult:
+    job: Job
+    result: RolloutResult
+    frames: list[np.ndarray] = field(default_factory=list)
+
+
+def policy_seed(config: EvaluateConfig, job: Job) -> int:
+    """The policy's noise seed for one rollout (independent of the worker that runs it)."""
+    import hashlib
+
+    text = seed_text("policy", config.policy_seed, job.task, job.index).encode()
+    return int.from_bytes(hashlib.sha256(text).digest()[:8], "little") >> 1
+
+
+class _Worker:
+    """One process's state: the policy and one environment per task."""
+
+    def __init__(self, config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
+        self.config = config
+        self.spec = spec
+        self.out_dir = out_dir
+        self.policy: RolloutPolicy = make_policy(spec)
+        self.envs: dict[str, Any] = {}
+        self.limits: dict[str, int] = {}
+
+    def env(self, task: str) -> Any:
+        from motiontrans.sim.env import MotionTransEnv
+
+        if task not in self.envs:
+            c = self.config
+            env = MotionTransEnv(
+                task,
+                c.scene,
+                width=c.width,
+                height=c.height,
+                seed_set=c.seed_set,
+                time_limit_factor=c.time_limit_factor,
+                distractors=c.distractors,
+                render_images=self.policy.uses_images or c.record,
+            )
+            self.envs[task] = env
+            if c.time_limit_s is not None:
+                self.limits[task] = math.ceil(c.time_limit_s * ROBOT_HZ)
+            else:  # the longest scripted demonstration over the evaluated arrangements
+                self.limits[task] = max(env.draw(i).max_steps for i in range(c.arrangements))
+        return self.envs[task]
+
+    def run(self, job: Job) -> JobResult:
+        c = self.config
+        env = self.env(job.task)
+        sampler = FrameSampler()
+        sinks: list[RolloutRecorder | FrameSampler] = [sampler]
+        recorder = None
+        if c.record and self.out_dir is not None:
+            name = rollout_session_id(job.task, job.index, c.policy)
+            recorder = RolloutRecorder(
+                self.out_dir / ROLLOUTS_DIR / f"{name}.mcap", policy=c.policy, seed_set=c.seed_set
+            )
+            sinks.append(recorder)
+        horizon = self.policy.action_horizon
+        proprio = int(getattr(self.policy, "proprio_horizon", 2))
+        try:
+            result = run_rollout(
+                env,
+                self.policy,
+                c.execution(horizon, proprio),
+                job.index,
+                policy_seed=policy_seed(c, job),
+                options={"max_steps": self.limits[job.task]},
+                sink=Sinks(sinks),
+            )
+        except BaseException:
+            if recorder is not None:
+                recorder.abort()
+            raise
+        return JobResult(job, result, sampler.picked)
+
+    def close(self) -> None:
+        for env in self.envs.values():
+            env.close()
+
+
+_WORKER: _Worker | None = None
+
+
+def _init(config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
+    global _WORKER
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker: the pool is the parallelism
+    _WORKER = _Worker(config, spec, out_dir)
+
+
+def _run(job: Job) -> JobResult:
+    assert _WORKER is not None
+    return _WORKER.run(job)
+
+
+def jobs(config: EvaluateConfig) -> list[Job]:
+    return [Job(task, i) for task in config.tasks for i in range(config.arrangements)]
+
+
+def run_jobs(config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> Iterator[JobResult]:
+    """Every rollout, in (task, index) order whatever the worker count."""
+    todo = jobs(config)
+    if config.workers == 1 or len(todo) == 1:
+        worker = _Worker(config, spec, out_dir)
+        try:
+            yield from (worker.run(job) for job in todo)
+        finally:
+            worker.close()
+        return
+    # spawn: MuJoCo's GL context and torch's threads do not survive a fork
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        max_workers=min(config.workers, len(todo)),
+        mp_context=context,
+        initializer=_init,
+        initargs=(config, spec, out_dir),
+    ) as pool:
+        yield from pool.map(_run, todo, chunksize=1)
+
+
+# ------------------------------------------------------------------------------------------------
+# Outputs
+# ------------------------------------------------------------------------------------------------
+ROLLOUT_SCHEMA = pa.schema(
+    [
+        ("task", pa.string()),
+        ("embodiment", pa.string()),
+        ("policy", pa.string()),
+        ("seed_set", pa.int64()),
+        ("index", pa.int64()),
+        ("success", pa.bool_()),
+        ("score", pa.float64()),
+        ("points", pa.int64()),
+        (
+            "stages",
+            pa.list_(
+                pa.struct(
+                    [
+                        ("name", pa.string()),
+                        ("points", pa.int64()),
+                        ("achieved", pa.bool_()),
+                        ("counted", pa.bool_()),
+                    ]
+                )
+            ),
+        ),
+        ("steps", pa.int64()),
+        ("plans", pa.int64()),
+        ("failure", pa.string()),
+        ("wall_s", pa.float64()),
+        ("render_s", pa.float64()),
+        ("physics_s", pa.float64()),
+        ("ik_s", pa.float64()),
+        ("policy_s", pa.float64()),
+    ]
+)
+
+
+def rollout_rows(config: EvaluateConfig, results: Sequence[JobResult]) -> pa.Table:
+    rows = []
+    for r in results:
+        o, sec = r.result.outcome, r.result.seconds
+        rows.append(
+            {
+                "task": o.task,
+                "embodiment": TASKS.get(o.task).embodiment,
+                "policy": config.policy,
+                "seed_set": config.seed_set,
+                "index": o.seed,
+                "success": o.success,
+                "score": o.score,
+                "points": o.report.points,
+                "stages": [
+                    {"name": s.name, "points": s.points, "achieved": s.achieved, "counted": s.counted}
+                    for s in o.report.stages
+                ],
+                "steps": r.result.steps,
+                "plans": r.result.plans,
+                "failure": o.failure,
+                "wall_s": r.result.wall_s,
+                "render_s": float(sec.get("render", 0.0)),
+                "physics_s": float(sec.get("physics", 0.0)),
+                "ik_s": float(sec.get("ik", 0.0)),
+                "policy_s": float(sec.get("policy", 0.0)),
+            }
+        )
+    return pa.Table.from_pylist(rows, schema=ROLLOUT_SCHEMA)
+
+
+def write_parquet_atomic(path: Path, table: pa.Table) -> None:
+    import io
+
+    import pyarrow.parquet as pq
+
+    buf = io.BytesIO()
+    pq.write_table(table, buf, compression="zstd")
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def table_markdown(metrics: dict[str, Any], header: str) -> str:
+    lines = [header, "", "| task | side | rollouts | SR | Score |", "|---|---|---|---|---|"]
+    for name, t in metrics["tasks"].items():
+        lines.append(f"| {name} | {t['embodiment']} | {t['rollouts']} | {t['sr']:.2f} | {t['score']:.3f} |")
+    m = metrics["mean"]
+    for side in ("human", "robot"):
+        if m[f"{side}_tasks"]:
+            lines.append(
+                f"| **mean {side}** | {side} | {m[f'{side}_tasks']} tasks | "
+                f"{m[f'{side}_sr']:.2f} | {m[f'{side}_score']:.3f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def write_bar_plot(path: Path, metrics: dict[str, Any], title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(metrics["tasks"])
+    sr = [metrics["tasks"][n]["sr"] for n in names]
+    sc = [metrics["tasks"][n]["score"] for n in names]
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.7 * len(names) + 1.5), 3.2), dpi=100)
+    ax.bar(x - 0.2, sr, 0.4, label="SR")
+    ax.bar(x + 0.2, sc, 0.4, label="Score")
+    ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    import io
+
+    buf = io.BytesIO()
+    # no timestamps in the PNG: equal results give equal bytes
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    plt.close(fig)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def write_contact_sheet(path: Path, results: Sequence[JobResult]) -> None:
+    """One row per rollout: its first, middle and last frame, labelled with the outcome."""
+    import cv2
+
+    shown = [r for r in results if r.frames]
+    if not shown:
+        return
+    h, w = shown[0].frames[0].shape[:2]
+    sheet = np.full((len(shown) * h, 3 * w, 3), 24, dtype=np.uint8)
+    for row, r in enumerate(shown):
+        o = r.result.outcome
+        verdict = "ok" if o.success else o.failure
+        for col, frame in enumerate(r.frames):
+            tile = np.ascontiguousarray(frame)
+            if col == 0:
+                label = f"{o.task} #{o.seed} {verdict} {o.score:.2f}"
+                cv2.rectangle(tile, (0, 0), (w, 14), (0, 0, 0), thickness=-1)
+                cv2.putText(
+                    tile, label, (3, 10), cv2.FONT_HERSHEY_SIMPLEX, 0.32, (255, 255, 255), 1, cv2.LINE_AA
+                )
+            sheet[row * h : (row + 1) * h, col * w : (col + 1) * w] = tile
+    ok, png = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise RuntimeError("PNG encoding failed")
+    write_bytes_atomic(path, png.tobytes())
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    metrics: dict[str, Any]
+    results: list[JobResult]
+    table: str
+
+
+def evaluate(
+    config: EvaluateConfig, out_dir: Path | str, *, checkpoint: Path | str | None = None
+) -> EvaluationResult:
+    """Run the evaluation and write ``out_dir`` (see the module docstring)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    spec = PolicySpec(config.policy, Path(checkpoint) if checkpoint is not None else None)
+    header = f"Evaluation of policy `{config.policy}`"
+    if config.policy == "model":
+        from motiontrans.policy.checkpoint import read_metadata
+
+        assert spec.checkpoint is not None
+        meta = read_metadata(spec.checkpoint)
+        missing = [t for t in config.tasks if t not in meta["tasks"]]
+        if missing:
+            raise ConfigError(
+                f"evaluate.tasks: the model at {spec.checkpoint} was not trained on {', '.join(missing)}"
+            )
+        steps = meta.get("training", {}).get("steps", "?")
+        header += f" ({spec.checkpoint}, trained for {steps} steps)"
+    header += f", seed set {config.seed_set}, scene {config.scene}, {config.arrangements} arrangements a task"
+    if config.record:
+        recordings = out / ROLLOUTS_DIR
+        recordings.mkdir(parents=True, exist_ok=True)
+        for stale in recordings.glob("*.mcap"):  # a rerun writes the current set only
+            os.unlink(stale)
+    results = list(run_jobs(config, spec, out))
+    outcomes: list[RolloutOutcome] = [r.result.outcome for r in results]
+    metrics = write_metrics(out / "metrics.json", outcomes)
+    write_parquet_atomic(out / "rollouts.parquet", rollout_rows(config, results))
+    table = table_markdown(metrics, header)
+    write_bytes_atomic(out / "table.md", table.encode())
+    write_bar_plot(out / "tasks.png", metrics, header.split(",")[0])
+    write_contact_sheet(out / "contact_sheet.png", results)
+    return EvaluationResult(metrics, results, table)

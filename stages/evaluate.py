@@ -1,0 +1,48 @@
+"""Stage ``evaluate``: a policy rolled out in the simulated world, scored by the tasks' rubrics
+(``data/evaluate/<model>/``: metrics.json, rollouts.parquet, tasks.png, table.md, the rollout
+recordings and a contact sheet; see :mod:`motiontrans.evaluate.run`).
+
+Params: ``evaluate`` (EvaluateConfig: policy, tasks, arrangements, seed set, scene, ensembling,
+time limit, workers). ``--policy`` overrides the section's policy, so the calibration run
+(``--policy scripted``) reads the same section.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import typer
+
+from motiontrans.errors import MotionTransError
+from motiontrans.evaluate.run import EvaluateConfig
+from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config
+
+PARAMS_SECTION = "evaluate"
+CONFIG_CLASS = EvaluateConfig
+
+
+def run_evaluate(config: EvaluateConfig, out_dir: Path, model: Path | None) -> str:
+    from motiontrans.evaluate.run import evaluate
+
+    result = evaluate(config, out_dir, checkpoint=model)
+    return result.table
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("evaluate")
+    def evaluate_command(
+        out: Path = typer.Option(Path("data/evaluate/default"), "--out", help="Evaluation folder to write."),
+        model: Path | None = typer.Option(None, "--model", help="Model folder (policy model)."),
+        policy: str | None = typer.Option(None, "--policy", help="Override evaluate.policy."),
+        params: Path | None = PARAMS_OPTION,
+    ) -> None:
+        """Roll a policy out on held-out arrangements in simulation; SR and Score per task."""
+        setup_logging()
+        try:
+            config = stage_config(EvaluateConfig, params, PARAMS_SECTION)
+            if policy is not None:
+                config = dataclasses.replace(config, policy=policy)
+            typer.echo(run_evaluate(config, out, model))
+        except MotionTransError as exc:
+            raise fail(exc) from exc

@@ -1,0 +1,101 @@
+"""MotionTrans-v0: Gymnasium conventions, determinism, held-out seeds, termination reasons."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import motiontrans.sim  # noqa: F401 - registers MotionTrans-v0
+from motiontrans.errors import ConfigError
+from motiontrans.sim import episode as E
+from motiontrans.sim.env import ENV_ID, FAILURE_TIMEOUT, FAILURE_UNREACHABLE, MotionTransEnv
+from motiontrans.sim.synth import SynthConfig, synth
+
+TASK = "press_mouse"  # the shortest robot demo
+SIZE = {"width": 48, "height": 27}
+
+
+@pytest.fixture(scope="module")
+def env():
+    env = MotionTransEnv(TASK, **SIZE)
+    yield env
+    env.close()
+
+
+def test_check_env_passes() -> None:
+    made = gym.make(ENV_ID, task=TASK, **SIZE)
+    try:
+        check_env(made.unwrapped, skip_render_check=False)
+    finally:
+        made.close()
+
+
+def test_reset_is_deterministic_for_a_seed(env) -> None:
+    obs_a, info_a = env.reset(seed=3)
+    other = MotionTransEnv(TASK, **SIZE)
+    try:
+        obs_b, info_b = other.reset(seed=3)
+        _, info_c = other.reset(seed=4)
+    finally:
+        other.close()
+    assert info_a["episode"].arrangement == info_b["episode"].arrangement
+    assert info_a["episode"].arrangement != info_c["episode"].arrangement
+    for key in ("image", "wrist_pose", "hand_joints"):
+        assert np.array_equal(obs_a[key], obs_b[key]), key
+    assert np.array_equal(info_a["episode"].T_world_camera, info_b["episode"].T_world_camera)
+
+
+def test_holding_still_times_out(env) -> None:
+    env.reset(seed=0, options={"max_steps": 5})
+    hold = env.wrist_state()
+    for k in range(5):
+        _, reward, terminated, truncated, info = env.step(hold)
+        assert not terminated and truncated == (k == 4) and reward == 0.0
+    assert info["failure"] == FAILURE_TIMEOUT and info["score"] == 0.0 and info["steps"] == 5
+    with pytest.raises(RuntimeError, match="ended"):
+        env.step(hold)
+
+
+def test_an_unreachable_command_ends_the_rollout(env) -> None:
+    env.reset(seed=0)
+    far = env.wrist_state()
+    far[:3] += (0.0, 0.0, 2.5)  # 2.5 m along the optical axis: beyond the arm
+    _, _, terminated, truncated, info = env.step(far)
+    assert terminated and not truncated
+    assert info["failure"] == FAILURE_UNREACHABLE and not info["success"]
+
+
+def test_unknown_task_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="unknown task"):
+        MotionTransEnv("no_such_task")
+
+
+def test_evaluation_seeds_are_disjoint_from_data_seeds(tmp_path, monkeypatch) -> None:
+    """Every seed text a (small) synth campaign hashes starts with its integer seed; every
+    evaluation text starts with the evaluation namespace: no evaluation seed made data."""
+    texts: list[str] = []
+    real = E._sequence
+
+    def spy(text: str):
+        texts.append(text)
+        return real(text)
+
+    monkeypatch.setattr(E, "_sequence", spy)
+    config = SynthConfig(
+        tasks=("press_mouse", "press_stapler"), episodes=1, width=48, height=27, calibration_frames=3
+    )
+    synth(config, tmp_path / "raw")
+    data = set(texts)
+    assert data and all(t.split("/")[0] == str(config.seed) for t in data)
+    texts.clear()
+    env = MotionTransEnv(TASK, **SIZE, seed_set=config.seed)
+    try:
+        for i in range(10):
+            env.reset(seed=i)
+    finally:
+        env.close()
+    evaluation = set(texts)
+    assert len(evaluation) == 10 and all(t.startswith(f"{E.EVALUATION_NAMESPACE}/") for t in evaluation)
+    assert not data & evaluation
