@@ -3,8 +3,9 @@
 recordings and a contact sheet; see :mod:`motiontrans.evaluate.run`).
 
 Params: ``evaluate`` (EvaluateConfig: policy, tasks, arrangements, seed set, scene, ensembling,
-time limit, workers). ``--policy`` overrides the section's policy, so the calibration run
-(``--policy scripted``) reads the same section.
+time limit, workers). ``--policy`` overrides the section's policy, so the calibration runs
+(``--policy scripted``; ``--policy replay`` with the prepared, raw and calibration folders) read the
+same section.
 """
 
 from __future__ import annotations
@@ -15,17 +16,19 @@ from pathlib import Path
 import typer
 
 from motiontrans.errors import MotionTransError
-from motiontrans.evaluate.run import EvaluateConfig
+from motiontrans.evaluate.run import EvaluateConfig, ReplayInputs
 from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config
 
 PARAMS_SECTION = "evaluate"
 CONFIG_CLASS = EvaluateConfig
 
 
-def run_evaluate(config: EvaluateConfig, out_dir: Path, model: Path | None) -> str:
+def run_evaluate(
+    config: EvaluateConfig, out_dir: Path, model: Path | None, replay: ReplayInputs | None = None
+) -> str:
     from motiontrans.evaluate.run import evaluate
 
-    result = evaluate(config, out_dir, checkpoint=model)
+    result = evaluate(config, out_dir, checkpoint=model, replay=replay)
     return result.table
 
 
@@ -35,6 +38,11 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(Path("data/evaluate/default"), "--out", help="Evaluation folder to write."),
         model: Path | None = typer.Option(None, "--model", help="Model folder (policy model)."),
         policy: str | None = typer.Option(None, "--policy", help="Override evaluate.policy."),
+        prepared: Path = typer.Option(Path("data/prepared"), "--prepared", help="replay: prepared episodes."),
+        raw: Path = typer.Option(Path("data/raw"), "--raw", help="replay: the raw recordings."),
+        calibration: Path = typer.Option(
+            Path("data/calibration"), "--calibration", help="replay: calibration results."
+        ),
         params: Path | None = PARAMS_OPTION,
     ) -> None:
         """Roll a policy out on held-out arrangements in simulation; SR and Score per task."""
@@ -43,6 +51,7 @@ def register(app: typer.Typer) -> None:
             config = stage_config(EvaluateConfig, params, PARAMS_SECTION)
             if policy is not None:
                 config = dataclasses.replace(config, policy=policy)
-            typer.echo(run_evaluate(config, out, model))
+            replay = ReplayInputs(prepared, raw, calibration) if config.policy == "replay" else None
+            typer.echo(run_evaluate(config, out, model, replay))
         except MotionTransError as exc:
             raise fail(exc) from exc

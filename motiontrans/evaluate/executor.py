@@ -25,6 +25,8 @@ from motiontrans.dataset.schema import HAND_SLICE, STATE_DIM
 from motiontrans.errors import ConfigError
 from motiontrans.geometry import FloatArray
 
+ANCHORS = ("measured", "commanded")
+
 
 @dataclass(frozen=True)
 class ExecutionConfig:
@@ -36,6 +38,10 @@ class ExecutionConfig:
     ensemble: bool = False
     ensemble_chunks: int = 4
     ensemble_decay: float = 0.1
+    # What the policy is told the robot's pose is (its proprio, and the pose its chunk-relative
+    # actions are applied to): "measured" (the paper's robot: the joints' reading) or "commanded"
+    # (the last command sent; in contact the servos lag it, see motiontrans.evaluate.rollout).
+    anchor: str = "measured"
 
     def __post_init__(self) -> None:
         if self.control_hz <= 0 or self.policy_hz <= 0 or self.control_hz % self.policy_hz:
@@ -44,6 +50,8 @@ class ExecutionConfig:
             raise ConfigError("execute_steps must be in 1..action_horizon")
         if self.proprio_horizon < 1 or self.ensemble_chunks < 1:
             raise ConfigError("proprio_horizon and ensemble_chunks must be >= 1")
+        if self.anchor not in ANCHORS:
+            raise ConfigError(f"anchor must be one of {', '.join(ANCHORS)}, got {self.anchor!r}")
 
     @property
     def ticks_per_step(self) -> int:

@@ -10,7 +10,8 @@ robot could know.
 - ``scripted``: the scripted robot demonstrator of the arrangement, as chunks (the evaluator's
   calibration: it must succeed);
 - ``hold``: holds the start pose (the do-nothing baseline: it scores 0, failure ``timeout``);
-- ``replay`` lives in :mod:`motiontrans.evaluate.replay` (it needs a human session).
+- ``replay``: one human episode's transformed data as chunk-relative actions
+  (:mod:`motiontrans.evaluate.replay`; the spec names the episode).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from motiontrans.geometry import FloatArray
 from motiontrans.policy.transforms import Observation
 from motiontrans.registry import Registry
 from motiontrans.sim.env import Episode
+
+if TYPE_CHECKING:
+    from motiontrans.evaluate.replay import ReplayData, ReplaySource
 
 
 class RolloutPolicy(Protocol):
@@ -46,6 +50,7 @@ class PolicySpec:
     checkpoint: Path | None = None  # model: the model folder
     action_horizon: int = 16  # calibration policies' chunk length (a model has its own)
     policy_hz: int = 10
+    source: ReplaySource | None = None  # replay: the human episode
 
 
 PolicyFactory = Callable[[PolicySpec], RolloutPolicy]
@@ -122,7 +127,34 @@ class ModelPolicy:
         return self.policy.act(obs).states
 
 
+class ReplayPolicy:
+    """A human episode's transformed motion, executed chunk-relative from the measured pose."""
+
+    image_history = 1
+    uses_images = False
+
+    def __init__(self, spec: PolicySpec, data: ReplayData | None = None) -> None:
+        """``data``: the episode already loaded (else it is loaded from ``spec.source``)."""
+        from motiontrans.evaluate.replay import load_replay
+
+        if data is None:
+            if spec.source is None:
+                raise ConfigError("policy replay needs a human episode (ReplaySource)")
+            data = load_replay(spec.source)
+        self.data = data
+        self.action_horizon = spec.action_horizon
+
+    def reset(self, episode: Episode, seed: int) -> None:
+        pass
+
+    def act(self, obs: Observation, t: float) -> FloatArray:
+        from motiontrans.evaluate.replay import relative_chunk
+
+        return relative_chunk(self.data, np.asarray(obs.wrist_poses[-1]), t, self.action_horizon)
+
+
 POLICIES.add("scripted", ScriptedPolicy)
+POLICIES.add("replay", ReplayPolicy)
 POLICIES.add("hold", HoldPolicy)
 POLICIES.add("model", ModelPolicy)
 

@@ -1,5 +1,13 @@
 """One rollout: a policy drives ``MotionTrans-v0`` through the chunk executor until success,
-an unreachable command or the time limit, and the task's rubric scores the trace."""
+an unreachable command or the time limit, and the task's rubric scores the trace.
+
+The policy's view of the robot's pose (``ExecutionConfig.anchor``): ``measured`` (the paper's
+robot) gives it the measured hand-base pose and hand joints, so chunk-relative actions start from
+where the arm is; ``commanded`` gives it the last command. They differ in contact: the position
+servos stop at a surface the command goes into and the fingers stop at a grasped object, so
+relative steps from the measured pose lose the commanded penetration (pressing, pushing) and
+closure (the grasp rule reads the commanded closure).
+"""
 
 from __future__ import annotations
 
@@ -89,6 +97,7 @@ def run_rollout(
         sink.start(env)
         sink.tick(env, obs["image"])
     executor = ChunkExecutor(config)
+    measured = config.anchor == "measured"
     proprio_horizon = int(getattr(policy, "proprio_horizon", config.proprio_horizon))
     states = [env.wrist_state()]
     keep = config.ticks_per_step * max(proprio_horizon, policy.image_history) + 1
@@ -109,7 +118,7 @@ def run_rollout(
         command = executor.command(tick + 1)
         obs, _, terminated, truncated, info = env.step(command)
         tick += 1
-        states.append(env.wrist_state())
+        states.append(env.wrist_state() if measured else command)
         frames.append(obs["image"])
         del states[:-keep], frames[:-keep]
         if sink is not None:

@@ -19,6 +19,7 @@ the index, the policy's noise from (policy seed, task, index).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing
 import os
@@ -26,7 +27,7 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow as pa
@@ -34,10 +35,13 @@ import pyarrow as pa
 from motiontrans.errors import ConfigError
 from motiontrans.evaluate.executor import ExecutionConfig
 from motiontrans.evaluate.metrics import RolloutOutcome, write_metrics
-from motiontrans.evaluate.policies import POLICIES, PolicySpec, RolloutPolicy, make_policy
+from motiontrans.evaluate.policies import POLICIES, PolicySpec, ReplayPolicy, RolloutPolicy, make_policy
 from motiontrans.evaluate.recording import FrameSampler, RolloutRecorder, Sinks, rollout_session_id
 from motiontrans.evaluate.rollout import RolloutResult, run_rollout
 from motiontrans.io import write_bytes_atomic
+
+if TYPE_CHECKING:
+    from motiontrans.evaluate.replay import ReplaySource
 from motiontrans.sim.episode import seed_text
 from motiontrans.sim.robot_demo import ROBOT_HZ
 from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
@@ -52,7 +56,7 @@ ROLLOUTS_DIR = "rollouts"
 class EvaluateConfig:
     """Params section ``evaluate``."""
 
-    policy: str = "model"  # a POLICIES name: model | scripted | hold
+    policy: str = "model"  # a POLICIES name: model | scripted | replay | hold
     tasks: tuple[str, ...] = DEFAULT_TASKS
     arrangements: int = 10  # per task, as in the paper
     seed_set: int = 0  # evaluation seed set (disjoint from every data seed by construction)
@@ -62,6 +66,7 @@ class EvaluateConfig:
     time_limit_s: float | None = None  # None: time_limit_factor x the task's longest scripted demo
     time_limit_factor: float = 2.0
     ensemble: bool = False  # temporal ensembling (4 chunks, weights exp(-0.1 i))
+    anchor: str = "measured"  # the pose relative actions start from: measured | commanded
     execute_steps: int = 8  # policy steps executed before re-planning (of T_A = 16)
     distractors: bool = True  # the scene's own clutter
     workers: int = 2  # rollout processes (1: in this process)
@@ -89,7 +94,7 @@ class EvaluateConfig:
         for ok, message in checks:
             if not ok:
                 raise ConfigError(f"evaluate: {message}")
-        ExecutionConfig(execute_steps=self.execute_steps)  # validates
+        ExecutionConfig(execute_steps=self.execute_steps, anchor=self.anchor)  # validates
 
     def execution(self, action_horizon: int = 16, proprio_horizon: int = 2) -> ExecutionConfig:
         return ExecutionConfig(
@@ -97,6 +102,7 @@ class EvaluateConfig:
             execute_steps=min(self.execute_steps, action_horizon),
             proprio_horizon=proprio_horizon,
             ensemble=self.ensemble,
+            anchor=self.anchor,
         )
 
 
@@ -104,6 +110,20 @@ class EvaluateConfig:
 class Job:
     task: str
     index: int
+    source: ReplaySource | None = None  # replay: the human episode (index: its rank in the task)
+
+    @property
+    def session_id(self) -> str:
+        return self.source.session_id if self.source is not None else ""
+
+
+@dataclass(frozen=True)
+class ReplayInputs:
+    """Where replay finds the human episodes: the prepare, raw and calibrate stages' outputs."""
+
+    prepared: Path
+    raw: Path
+    calibration: Path
 
 
 @dataclass(frozen=True)
@@ -128,55 +148,72 @@ class _Worker:
         self.config = config
         self.spec = spec
         self.out_dir = out_dir
-        self.policy: RolloutPolicy = make_policy(spec)
-        self.envs: dict[str, Any] = {}
+        # replay builds one policy per episode (in run); every other policy is built once
+        self.policy: RolloutPolicy | None = make_policy(spec) if spec.name != "replay" else None
+        self.envs: dict[tuple[str, str], Any] = {}
         self.limits: dict[str, int] = {}
 
-    def env(self, task: str) -> Any:
+    def env(self, task: str, scene: str, uses_images: bool) -> Any:
         from motiontrans.sim.env import MotionTransEnv
 
-        if task not in self.envs:
+        if (task, scene) not in self.envs:
             c = self.config
             env = MotionTransEnv(
                 task,
-                c.scene,
+                scene,
                 width=c.width,
                 height=c.height,
                 seed_set=c.seed_set,
                 time_limit_factor=c.time_limit_factor,
                 distractors=c.distractors,
-                render_images=self.policy.uses_images or c.record,
+                render_images=uses_images or c.record,
             )
-            self.envs[task] = env
-            if c.time_limit_s is not None:
+            self.envs[(task, scene)] = env
+            if task in self.limits:
+                pass
+            elif c.time_limit_s is not None:
                 self.limits[task] = math.ceil(c.time_limit_s * ROBOT_HZ)
             else:  # the longest scripted demonstration over the evaluated arrangements
                 self.limits[task] = max(env.draw(i).max_steps for i in range(c.arrangements))
-        return self.envs[task]
+        return self.envs[(task, scene)]
 
     def run(self, job: Job) -> JobResult:
         c = self.config
-        env = self.env(job.task)
+        policy = self.policy
+        options: dict[str, Any] = {}
+        scene = c.scene
+        if job.source is not None:
+            from motiontrans.evaluate.replay import replay_options
+
+            replay = ReplayPolicy(dataclasses.replace(self.spec, source=job.source))
+            policy, scene = replay, job.source.scene or c.scene
+            options = replay_options(replay.data, c.time_limit_factor)
+        assert policy is not None
+        env = self.env(job.task, scene, policy.uses_images)
+        if "max_steps" not in options:
+            options["max_steps"] = self.limits[job.task]
         sampler = FrameSampler()
         sinks: list[RolloutRecorder | FrameSampler] = [sampler]
         recorder = None
         if c.record and self.out_dir is not None:
-            name = rollout_session_id(job.task, job.index, c.policy)
+            name = job.session_id or rollout_session_id(job.task, job.index, c.policy)
+            name = f"eval-{c.policy}-{name}" if job.session_id else name
             recorder = RolloutRecorder(
                 self.out_dir / ROLLOUTS_DIR / f"{name}.mcap", policy=c.policy, seed_set=c.seed_set
             )
             sinks.append(recorder)
-        horizon = self.policy.action_horizon
-        proprio = int(getattr(self.policy, "proprio_horizon", 2))
+        horizon = policy.action_horizon
+        proprio = int(getattr(policy, "proprio_horizon", 2))
         try:
             result = run_rollout(
                 env,
-                self.policy,
+                policy,
                 c.execution(horizon, proprio),
                 job.index,
                 policy_seed=policy_seed(c, job),
-                options={"max_steps": self.limits[job.task]},
+                options=options,
                 sink=Sinks(sinks),
+                label=job.session_id,
             )
         except BaseException:
             if recorder is not None:
@@ -205,13 +242,27 @@ def _run(job: Job) -> JobResult:
     return _WORKER.run(job)
 
 
-def jobs(config: EvaluateConfig) -> list[Job]:
-    return [Job(task, i) for task in config.tasks for i in range(config.arrangements)]
+def jobs(config: EvaluateConfig, replay: ReplayInputs | None = None) -> list[Job]:
+    """(task, arrangement) pairs; for replay, one job per human episode of the tasks."""
+    if config.policy != "replay":
+        return [Job(task, i) for task in config.tasks for i in range(config.arrangements)]
+    if replay is None:
+        raise ConfigError("evaluate: policy replay needs the prepared, raw and calibration folders")
+    from motiontrans.evaluate.replay import find_sources
+
+    sources = find_sources(replay.prepared, replay.raw, replay.calibration, config.tasks)
+    ranks: dict[str, int] = {}
+    out = []
+    for source in sorted(sources, key=lambda s: (s.task, s.session_id)):
+        out.append(Job(source.task, ranks.setdefault(source.task, 0), source))
+        ranks[source.task] += 1
+    return out
 
 
-def run_jobs(config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> Iterator[JobResult]:
+def run_jobs(
+    config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None, todo: list[Job]
+) -> Iterator[JobResult]:
     """Every rollout, in (task, index) order whatever the worker count."""
-    todo = jobs(config)
     if config.workers == 1 or len(todo) == 1:
         worker = _Worker(config, spec, out_dir)
         try:
@@ -240,6 +291,7 @@ ROLLOUT_SCHEMA = pa.schema(
         ("policy", pa.string()),
         ("seed_set", pa.int64()),
         ("index", pa.int64()),
+        ("session_id", pa.string()),
         ("success", pa.bool_()),
         ("score", pa.float64()),
         ("points", pa.int64()),
@@ -279,6 +331,7 @@ def rollout_rows(config: EvaluateConfig, results: Sequence[JobResult]) -> pa.Tab
                 "policy": config.policy,
                 "seed_set": config.seed_set,
                 "index": o.seed,
+                "session_id": str(o.extra.get("label", "")),
                 "success": o.success,
                 "score": o.score,
                 "points": o.report.points,
@@ -385,7 +438,11 @@ class EvaluationResult:
 
 
 def evaluate(
-    config: EvaluateConfig, out_dir: Path | str, *, checkpoint: Path | str | None = None
+    config: EvaluateConfig,
+    out_dir: Path | str,
+    *,
+    checkpoint: Path | str | None = None,
+    replay: ReplayInputs | None = None,
 ) -> EvaluationResult:
     """Run the evaluation and write ``out_dir`` (see the module docstring)."""
     out = Path(out_dir)
@@ -410,7 +467,10 @@ def evaluate(
         recordings.mkdir(parents=True, exist_ok=True)
         for stale in recordings.glob("*.mcap"):  # a rerun writes the current set only
             os.unlink(stale)
-    results = list(run_jobs(config, spec, out))
+    todo = jobs(config, replay)
+    if not todo:
+        raise ConfigError(f"evaluate: nothing to roll out for tasks {', '.join(config.tasks)}")
+    results = list(run_jobs(config, spec, out, todo))
     outcomes: list[RolloutOutcome] = [r.result.outcome for r in results]
     metrics = write_metrics(out / "metrics.json", outcomes)
     write_parquet_atomic(out / "rollouts.parquet", rollout_rows(config, results))

@@ -20,7 +20,10 @@ policy use.
 
 from __future__ import annotations
 
+import copy
+import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,18 +34,18 @@ from scipy.spatial.transform import Rotation
 from motiontrans.geometry import FloatArray, invert
 from motiontrans.human.hand import DEFAULT_SKELETON, HAND_ANGLE_NAMES, HandSkeleton
 from motiontrans.io import write_json_atomic
-from motiontrans.recording import SessionMeta, SessionWriter
+from motiontrans.recording import SessionMeta, SessionWriter, codec
 from motiontrans.robots.hand_units import hardware_rad_from_model_q
 from motiontrans.sim.calibration_session import DEFAULT_START_NS, truth_path
 from motiontrans.sim.camera import look_at_opencv
-from motiontrans.sim.episode import EpisodeOutcome, run_human_episode, run_robot_episode
+from motiontrans.sim.episode import EpisodeOutcome, place_distractors, run_human_episode, run_robot_episode
 from motiontrans.sim.grasp import GRASP_RULE
 from motiontrans.sim.headset import DEFAULT_TABLE_CENTER, T_SIM_VR, head_motion, sample_viewpoint
 from motiontrans.sim.human_demo import HEADSET_HZ, HumanFrame
 from motiontrans.sim.render import EgoRenderer, encode_jpeg
 from motiontrans.sim.robot_demo import ROBOT_HZ, RobotRig, RobotTick
-from motiontrans.sim.tasks import Task
-from motiontrans.sim.world import World
+from motiontrans.sim.tasks import Arrangement, Task
+from motiontrans.sim.world import Placement, World
 from motiontrans.workspace import WORKSPACE_CENTER
 
 # --------------------------------------------------------------------------------------------
@@ -119,15 +122,49 @@ def _m(T: FloatArray) -> list[list[float]]:
     return np.asarray(T, dtype=np.float64).tolist()
 
 
-def _arrangement_json(outcome: EpisodeOutcome) -> dict[str, Any]:
-    def place(p):
+def arrangement_json(arrangement: Arrangement, distractors: Mapping[str, Placement]) -> dict[str, Any]:
+    def place(p: Placement) -> dict[str, float]:
         return {"x": p.x, "y": p.y, "z": p.z, "yaw": p.yaw}
 
     return {
-        "props": {k: place(v) for k, v in outcome.arrangement.placements.items()},
-        "params": dict(outcome.arrangement.params),
-        "distractors": {k: place(v) for k, v in outcome.distractors.items()},
+        "props": {k: place(v) for k, v in arrangement.placements.items()},
+        "params": dict(arrangement.params),
+        "distractors": {k: place(v) for k, v in distractors.items()},
     }
+
+
+def _arrangement_json(outcome: EpisodeOutcome) -> dict[str, Any]:
+    return arrangement_json(outcome.arrangement, outcome.distractors)
+
+
+# Session metadata key (``extra``) of simulated human sessions: the take's arrangement as JSON, so
+# the simulator can rebuild the scene from the recording alone (``arrangement_from_meta``).
+META_ARRANGEMENT = "sim_arrangement"
+
+
+def arrangement_from_meta(meta: SessionMeta) -> tuple[Arrangement, dict[str, Placement]]:
+    """The arrangement (task props, params) and clutter a simulated session was recorded with."""
+    text = meta.extra.get(META_ARRANGEMENT)
+    if text is None:
+        raise KeyError(f"session {meta.session_id} has no {META_ARRANGEMENT} metadata (not simulated?)")
+    data = json.loads(text)
+
+    def places(d: Mapping[str, Mapping[str, float]]) -> dict[str, Placement]:
+        return {
+            k: Placement(float(v["x"]), float(v["y"]), float(v["yaw"]), float(v["z"])) for k, v in d.items()
+        }
+
+    params = {k: float(v) for k, v in data["params"].items()}
+    return Arrangement(places(data["props"]), params), places(data["distractors"])
+
+
+def _draw_arrangement(
+    world: World, task: Task, rng: np.random.Generator, distractor_share: float | None
+) -> tuple[Arrangement, dict[str, Placement]]:
+    """The arrangement an episode run on ``rng`` will draw (on a copy: ``rng`` is not advanced)."""
+    probe = copy.deepcopy(rng)
+    arrangement = task.arrange(task, probe)
+    return arrangement, place_distractors(world, arrangement, probe, distractor_share)
 
 
 def robot_camera_pose(rng: np.random.Generator) -> FloatArray:
@@ -310,7 +347,13 @@ def record_human_session(
         camera_serial=config.camera_serial,
         headset_serial=config.headset_serial,
         calibration_session_id=calibration_session_id,
-        extra={"simulated": "true", "hand": "right"},
+        extra={
+            "simulated": "true",
+            "hand": "right",
+            META_ARRANGEMENT: codec.json_bytes(
+                arrangement_json(*_draw_arrangement(world, task, rng_task, distractor_share))
+            ).decode(),
+        },
     )
     truth_frames: dict[str, list[Any]] = {
         "t_ns": [],
