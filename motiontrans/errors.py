@@ -29,6 +29,14 @@ class SessionError(MotionTransError):
         self.session_id = session_id
         super().__init__(self.one_line())
 
+    def __reduce__(self) -> tuple[object, ...]:
+        # picklable (keyword-only arguments): errors raised in worker processes reach the parent
+        return (_session_error, (self.path, self.problem, self.code, self.session_id))
+
     def one_line(self) -> str:
         session = f" [session {self.session_id}]" if self.session_id else ""
         return f"{self.path}{session}: {self.code}: {self.problem}"
+
+
+def _session_error(path: Path, problem: str, code: str, session_id: str | None) -> SessionError:
+    return SessionError(path, problem, code=code, session_id=session_id)

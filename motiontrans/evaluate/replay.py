@@ -10,14 +10,16 @@ The scene is rebuilt from the recording alone: the arrangement from the session'
 (``sim_arrangement``, written by the simulator's recorder), the robot's fixed camera at the human
 camera's pose at the episode's first prepared frame (head pose from the recording, headset ->
 camera from the calibration stage's result, the simulator's VR-world placement), and the robot
-starts at the first prepared wrist pose. Nothing is read from ``.truth.json``.
+starts at the first prepared wrist pose it can reach (``trim_to_reachable_start``). Nothing is
+read from ``.truth.json``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -66,13 +68,16 @@ class ReplayData:
 def find_sources(
     prepared_dir: Path, raw_dir: Path, calibration_dir: Path, tasks: Sequence[str]
 ) -> list[ReplaySource]:
-    """The human episodes of ``tasks`` under ``prepared_dir``, sorted by session id."""
+    """The human episodes of ``tasks`` under ``prepared_dir`` that the pipeline kept (status ok),
+    sorted by session id."""
     recordings = {p.stem: p for p in sorted(raw_dir.rglob("*.mcap"))}
     out = []
     for episode_file in sorted(prepared_dir.glob(f"*/{EPISODE_FILE}")):
         facts = json.loads(episode_file.read_text())
         if facts.get("embodiment") != "human" or facts.get("task_name") not in tasks:
             continue
+        if facts.get("status") != "ok" or not facts.get("length"):
+            continue  # rejected upstream (ingest, retarget): no transformed motion to replay
         sid = str(facts["session_id"])
         calib = facts.get("quality", {}).get("ingest", {}).get("calibration_session_id") or ""
         if sid not in recordings:
@@ -130,6 +135,21 @@ def load_replay(source: ReplaySource) -> ReplayData:
         arrangement,
         distractors,
     )
+
+
+def trim_to_reachable_start(
+    data: ReplayData, reachable: Callable[[FloatArray], bool]
+) -> tuple[ReplayData, int]:
+    """The episode from its first frame the arm can start at (world hand-base pose), and how many
+    frames were dropped before it. A human often starts with the hand nearer the body than the
+    arm reaches; the robot cannot teleport there, so the replay starts where it can. All frames
+    unreachable: the episode unchanged (its start fails as ``unreachable_start``)."""
+    for k, T in enumerate(data.T_camera_wrist):
+        if reachable(data.T_world_camera @ T):
+            if k == 0:
+                return data, 0
+            return dataclasses.replace(data, T_camera_wrist=data.T_camera_wrist[k:], hand=data.hand[k:]), k
+    return data, 0
 
 
 def replay_options(data: ReplayData, time_limit_factor: float) -> dict[str, Any]:

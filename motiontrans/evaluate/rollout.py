@@ -89,7 +89,8 @@ def run_rollout(
         obs, _ = env.reset(seed=index, options=options)
     except ValueError as exc:  # the start pose is out of the arm's reach
         nothing = score(task.rubric, {}, False)
-        outcome = RolloutOutcome(task.name, index, nothing, FAILURE_UNREACHABLE_START, {"detail": str(exc)})
+        extra = {"detail": str(exc), **({"label": label} if label else {})}
+        outcome = RolloutOutcome(task.name, index, nothing, FAILURE_UNREACHABLE_START, extra)
         return RolloutResult(outcome, 0, 0, time.perf_counter() - started)
     assert env.episode is not None
     policy.reset(env.episode, policy_seed)

@@ -182,12 +182,16 @@ class _Worker:
         policy = self.policy
         options: dict[str, Any] = {}
         scene = c.scene
+        label = job.session_id
         if job.source is not None:
-            from motiontrans.evaluate.replay import replay_options
+            from motiontrans.evaluate.replay import load_replay, replay_options, trim_to_reachable_start
 
-            replay = ReplayPolicy(dataclasses.replace(self.spec, source=job.source))
-            policy, scene = replay, job.source.scene or c.scene
-            options = replay_options(replay.data, c.time_limit_factor)
+            scene = job.source.scene or c.scene
+            env = self.env(job.task, scene, False)
+            data, dropped = trim_to_reachable_start(load_replay(job.source), env.reachable)
+            policy = ReplayPolicy(dataclasses.replace(self.spec, source=job.source), data)
+            options = replay_options(data, c.time_limit_factor)
+            label = f"{job.session_id} (from frame {dropped})" if dropped else job.session_id
         assert policy is not None
         env = self.env(job.task, scene, policy.uses_images)
         if "max_steps" not in options:
@@ -213,7 +217,7 @@ class _Worker:
                 policy_seed=policy_seed(c, job),
                 options=options,
                 sink=Sinks(sinks),
-                label=job.session_id,
+                label=label,
             )
         except BaseException:
             if recorder is not None:
@@ -461,7 +465,12 @@ def evaluate(
             )
         steps = meta.get("training", {}).get("steps", "?")
         header += f" ({spec.checkpoint}, trained for {steps} steps)"
-    header += f", seed set {config.seed_set}, scene {config.scene}, {config.arrangements} arrangements a task"
+    if config.policy == "replay":
+        header += ", the human episodes in their own scenes (replayable: SR of replay per human task)"
+    else:
+        header += (
+            f", seed set {config.seed_set}, scene {config.scene}, {config.arrangements} arrangements a task"
+        )
     if config.record:
         recordings = out / ROLLOUTS_DIR
         recordings.mkdir(parents=True, exist_ok=True)

@@ -61,6 +61,7 @@ from motiontrans.sim.world import Placement, World
 ENV_ID = "MotionTrans-v0"
 FAILURE_TIMEOUT = "timeout"
 FAILURE_UNREACHABLE = "unreachable"
+START_TOLERANCE_M = 2e-3  # as RobotController.reset demands of a start pose
 _FULL_SOLVE_ITERS = 300  # as for the start pose (RobotController.reset)
 _POSITION_BOUND = 3.0  # m, camera frame: the action box (far beyond the arm's reach)
 
@@ -266,6 +267,10 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         assert self.episode is not None and self.trace is not None
         stages = self.task.evaluate(self.episode.arrangement, self.trace).stages
         return ProgressReport(stages, self._success_run >= self._hold_ticks)
+
+    def reachable(self, T_world_handbase: FloatArray) -> bool:
+        """Whether the arm can start at a hand-base pose (the start pose's IK tolerance)."""
+        return self.rig.ik(T_world_handbase, IK_REST_Q, iters=_FULL_SOLVE_ITERS)[1] <= START_TOLERANCE_M
 
     def _unreachable(self, T_world_handbase: FloatArray) -> bool:
         """The per-tick IK (warm-started, a few iterations) may lag behind a far jump of the
