@@ -31,6 +31,8 @@ def rollout_session_id(task: str, index: int, policy: str) -> str:
 class RolloutRecorder:
     """A :class:`~motiontrans.evaluate.rollout.RolloutSink` that writes one session file."""
 
+    every_frame = True
+
     def __init__(
         self,
         path: Path,
@@ -110,6 +112,7 @@ class FrameSampler:
     size: tuple[int, int] = (192, 108)
     frames: list[np.ndarray] = field(default_factory=list)
     picked: list[np.ndarray] = field(default_factory=list)
+    every_frame = False  # a middle frame up to one re-planning interval old is fine
 
     def start(self, env: MotionTransEnv) -> None:
         self.frames, self.picked = [], []
@@ -120,6 +123,10 @@ class FrameSampler:
         self.frames.append(cv2.resize(image, self.size, interpolation=cv2.INTER_AREA))
 
     def end(self, env: MotionTransEnv, outcome: RolloutOutcome) -> None:
+        import cv2
+
+        if self.frames:  # the last frame as the rollout ended, rendered now
+            self.frames[-1] = cv2.resize(env.fresh_frame(), self.size, interpolation=cv2.INTER_AREA)
         n = len(self.frames)
         self.picked = [self.frames[0], self.frames[n // 2], self.frames[-1]] if n else []
         self.frames = []
@@ -130,6 +137,10 @@ class Sinks:
     """Several sinks as one."""
 
     sinks: list[RolloutRecorder | FrameSampler]
+
+    @property
+    def every_frame(self) -> bool:
+        return any(s.every_frame for s in self.sinks)
 
     def start(self, env: MotionTransEnv) -> None:
         for s in self.sinks:

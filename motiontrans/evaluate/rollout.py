@@ -31,7 +31,12 @@ FAILURE_UNREACHABLE_START = "unreachable_start"
 
 
 class RolloutSink(Protocol):
-    """Sees every control tick (tick 0 is the state after reset): recordings, contact sheets."""
+    """Sees every control tick (tick 0 is the state after reset): recordings, contact sheets.
+    ``every_frame``: it needs a freshly rendered image at every tick (else the image may be the
+    last one rendered, up to one re-planning interval old)."""
+
+    @property
+    def every_frame(self) -> bool: ...
 
     def start(self, env: MotionTransEnv) -> None: ...
 
@@ -99,6 +104,7 @@ def run_rollout(
         sink.tick(env, obs["image"])
     executor = ChunkExecutor(config)
     measured = config.anchor == "measured"
+    lazy = not (sink is not None and sink.every_frame)
     proprio_horizon = int(getattr(policy, "proprio_horizon", config.proprio_horizon))
     states = [env.wrist_state()]
     keep = config.ticks_per_step * max(proprio_horizon, policy.image_history) + 1
@@ -117,6 +123,8 @@ def run_rollout(
             policy_s += time.perf_counter() - t0
             executor.add(tick, command, chunk)
         command = executor.command(tick + 1)
+        # Render only what is looked at: every tick for a recording, else the ticks a plan sees.
+        env.skip_render = lazy and not executor.due(tick + 1)
         obs, _, terminated, truncated, info = env.step(command)
         tick += 1
         states.append(env.wrist_state() if measured else command)
@@ -129,6 +137,7 @@ def run_rollout(
     final: ProgressReport = info["report"]
     outcome = RolloutOutcome(task.name, index, final, info["failure"], {"label": label} if label else {})
     seconds = {**env.seconds, "policy": policy_s}
+    env.skip_render = False
     if sink is not None:
         sink.end(env, outcome)
     return RolloutResult(outcome, tick, executor.plans, time.perf_counter() - started, seconds)

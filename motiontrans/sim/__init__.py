@@ -15,9 +15,14 @@ Modules, bottom up:
 - :mod:`.tasks` the task registry (prompts, arrangements, demonstrators, rubrics),
   :mod:`.progress` traces and the Motion Progress Score, :mod:`.episode` one episode end to end;
 - :mod:`.headset` / :mod:`.calibration_session` the headset, its ZED mount and calibration sessions;
-- :mod:`.recorders` robot and human sessions as MCAP + ``.truth.json``; :mod:`.synth` the stage.
+- :mod:`.recorders` robot and human sessions as MCAP + ``.truth.json``; :mod:`.synth` the stage;
+- :mod:`.env` ``MotionTrans-v0``, the robot world as a Gymnasium environment (policy rollouts).
 """
 
-from motiontrans.sim.env import register_env as _register_env
+import gymnasium as _gym
 
-_register_env()
+# ``gymnasium.make("MotionTrans-v0", task=..., scene=...)``: registered by name only, so importing
+# the simulator does not import the environment (and its dataset conventions) until one is made.
+ENV_ID = "MotionTrans-v0"
+if ENV_ID not in _gym.registry:
+    _gym.register(id=ENV_ID, entry_point="motiontrans.sim.env:MotionTransEnv")

@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+import motiontrans.sim
 from motiontrans.dataset.poses import pose_from_state, state_from_pose
 from motiontrans.dataset.schema import HAND_SLICE, STATE_DIM
 from motiontrans.errors import ConfigError
@@ -58,7 +59,7 @@ from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES, light_jitter
 from motiontrans.sim.tasks import STYLES, TASKS, Arrangement, Task
 from motiontrans.sim.world import Placement, World
 
-ENV_ID = "MotionTrans-v0"
+ENV_ID = motiontrans.sim.ENV_ID  # the id motiontrans.sim registers
 FAILURE_TIMEOUT = "timeout"
 FAILURE_UNREACHABLE = "unreachable"
 START_TOLERANCE_M = 2e-3  # as RobotController.reset demands of a start pose
@@ -160,7 +161,11 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._steps = 0
         self._success_run = 0
         self._image: np.ndarray | None = None
+        self._last_image: np.ndarray | None = None
         self._done = False
+        # True: the next observations repeat the last rendered frame instead of rendering (a
+        # policy that looks only when it plans; rendering is most of a step's cost).
+        self.skip_render = False
 
     # -- reset --------------------------------------------------------------------------------
     def draw(self, index: int, options: Mapping[str, Any] | None = None) -> Episode:
@@ -229,6 +234,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._steps = 0
         self._success_run = 0
         self._done = False
+        self._last_image = None
         self._record(tick)
         return self._observation(), {"episode": episode, "max_steps": episode.max_steps}
 
@@ -324,7 +330,17 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         assert self.episode is not None
         return self.episode.T_camera_world @ self.rig.hand_base_pose()
 
+    def fresh_frame(self) -> np.ndarray:
+        """The current frame, rendered now whatever ``skip_render`` says."""
+        skip, self.skip_render = self.skip_render, False
+        try:
+            return self._frame()
+        finally:
+            self.skip_render = skip
+
     def _frame(self) -> np.ndarray:
+        if self._image is None and self.skip_render and self._last_image is not None:
+            return self._last_image
         if self._image is None:
             c = self.config
             if not c.render_images:
@@ -338,6 +354,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                 self.world.update_camera()
                 self._image = self._renderer.rgb().copy()
                 self.seconds["render"] += time.perf_counter() - t0
+            self._last_image = self._image
         return self._image
 
     def _observation(self) -> dict[str, np.ndarray]:
@@ -355,9 +372,3 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             self._renderer.close()
             self._renderer = None
         super().close()
-
-
-def register_env() -> None:
-    """Register ``MotionTrans-v0`` with Gymnasium (idempotent)."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="motiontrans.sim.env:MotionTransEnv", disable_env_checker=False)
