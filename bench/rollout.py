@@ -5,11 +5,13 @@
 
 Measures, in one process (one core) at 20 Hz control with rendering at ``--size`` (and at the
 evaluator's default 640x360): environment steps/s without a policy (the ``hold`` policy: physics,
-IK, grasp assist, trace, rendering) and with the checkpoint's policy (``model``: + inference every
-8 policy steps), and the share of time in render, physics, IK, trace and policy. From the per-step
-cost it estimates the worst case of the paper's evaluation, 13 tasks x 10 arrangements all running
-to their time limit, on 2 worker processes. ``--full`` also runs that evaluation for real (the
-simulator's human tasks, 10 arrangements each, 2 workers) and times it. Prints readable lines, then
+IK, grasp assist, trace, rendering every tick), with the checkpoint's policy (``model``: +
+inference every 8 policy steps), and with the policy but rendering only the frames it looks at
+(what an evaluation without recordings does), each with the share of time in render, physics,
+IK, trace and policy. From the per-step cost with 20 Hz rendering it estimates the worst case of
+the paper's evaluation, 13 tasks x 10 arrangements all running to their time limit, on 2 worker
+processes. ``--full`` also runs an evaluation for real (the simulator's human tasks the model
+knows, 10 arrangements each, 2 workers, no recordings) and times it. Prints readable lines, then
 ONE JSON object on the last line.
 """
 
@@ -39,10 +41,26 @@ def _size(text: str) -> tuple[int, int]:
     return int(w), int(h)
 
 
+class _EveryFrame:
+    """A sink that wants every frame rendered (as a rollout recording does) and keeps none."""
+
+    every_frame = True
+
+    def start(self, env: object) -> None:
+        pass
+
+    def tick(self, env: object, image: object) -> None:
+        pass
+
+    def end(self, env: object, outcome: object) -> None:
+        pass
+
+
 def steps_per_second(
-    policy_name: str, model: Path | None, size: tuple[int, int], steps: int
+    policy_name: str, model: Path | None, size: tuple[int, int], steps: int, every_frame: bool
 ) -> dict[str, float]:
-    """Roll out until ``steps`` environment steps are done (reset after each end)."""
+    """Roll out until ``steps`` environment steps are done (reset after each end). ``every_frame``:
+    render at 20 Hz (else only the frames the policy looks at, every re-planning)."""
     import torch
 
     from motiontrans.evaluate.executor import ExecutionConfig
@@ -61,7 +79,14 @@ def steps_per_second(
         done, wall, index = 0, 0.0, 0
         while done < steps:
             index += 1
-            result = run_rollout(env, policy, ExecutionConfig(), index, options={"max_steps": steps - done})
+            result = run_rollout(
+                env,
+                policy,
+                ExecutionConfig(),
+                index,
+                options={"max_steps": steps - done},
+                sink=_EveryFrame() if every_frame else None,
+            )
             done += result.steps
             wall += result.wall_s
             for key in total:
@@ -103,7 +128,7 @@ def full_run(model: Path, size: tuple[int, int], tasks: list[str]) -> dict[str, 
         result = evaluate(config, tmp, checkpoint=model)
         wall = time.perf_counter() - t0
     steps = sum(r.result.steps for r in result.results)
-    return {"rollouts": len(result.results), "steps": steps, "wall_s": wall}
+    return {"tasks": len(tasks), "rollouts": len(result.results), "steps": steps, "wall_s": wall}
 
 
 def main() -> None:
@@ -130,12 +155,15 @@ def main() -> None:
     per_step_ms = 0.0
     for label, size in sizes.items():
         row: dict[str, object] = {"size": f"{size[0]}x{size[1]}"}
-        for name in ("hold", "model"):
-            m = steps_per_second(name, args.model if name == "model" else None, size, args.steps)
-            row["without_policy" if name == "hold" else "with_policy"] = {
-                k: round(v, 4) for k, v in m.items()
-            }
-            if label == "bench" and name == "model":
+        modes = {
+            "without_policy": ("hold", True),  # the environment alone, rendering at 20 Hz
+            "with_policy": ("model", True),  # + the policy, rendering at 20 Hz (as when recording)
+            "with_policy_lazy_render": ("model", False),  # rendering only what the policy looks at
+        }
+        for key, (name, every) in modes.items():
+            m = steps_per_second(name, args.model if name == "model" else None, size, args.steps, every)
+            row[key] = {k: round(v, 4) for k, v in m.items()}
+            if label == "bench" and key == "with_policy":
                 per_step_ms = m["ms_per_step"]
         out[label] = row
         print(f"{label}: {row}", flush=True)
@@ -152,7 +180,10 @@ def main() -> None:
     }
     print(f"estimate: {out['paper_evaluation_estimate']}", flush=True)
     if args.full:
-        run = full_run(args.model, args.size, human)
+        from motiontrans.policy.checkpoint import read_metadata
+
+        known = [t for t in human if t in read_metadata(args.model)["tasks"]]
+        run = full_run(args.model, args.size, known)
         out["full_run"] = {k: round(v, 2) if isinstance(v, float) else v for k, v in run.items()}
         print(f"full run: {out['full_run']}", flush=True)
     print(json.dumps(out, sort_keys=True))
