@@ -24,11 +24,15 @@ CONFIG_CLASS = EvaluateConfig
 
 
 def run_evaluate(
-    config: EvaluateConfig, out_dir: Path, model: Path | None, replay: ReplayInputs | None = None
+    config: EvaluateConfig,
+    out_dir: Path,
+    model: Path | None,
+    replay: ReplayInputs | None = None,
+    replayable: Path | None = None,
 ) -> str:
     from motiontrans.evaluate.run import evaluate
 
-    result = evaluate(config, out_dir, checkpoint=model, replay=replay)
+    result = evaluate(config, out_dir, checkpoint=model, replay=replay, replayable=replayable)
     return result.table
 
 
@@ -43,6 +47,9 @@ def register(app: typer.Typer) -> None:
         calibration: Path = typer.Option(
             Path("data/calibration"), "--calibration", help="replay: calibration results."
         ),
+        replayable: Path | None = typer.Option(
+            None, "--replayable", help="A replay run's metrics.json: the table's replayable column."
+        ),
         params: Path | None = PARAMS_OPTION,
     ) -> None:
         """Roll a policy out on held-out arrangements in simulation; SR and Score per task."""
@@ -52,6 +59,6 @@ def register(app: typer.Typer) -> None:
             if policy is not None:
                 config = dataclasses.replace(config, policy=policy)
             replay = ReplayInputs(prepared, raw, calibration) if config.policy == "replay" else None
-            typer.echo(run_evaluate(config, out, model, replay))
+            typer.echo(run_evaluate(config, out, model, replay, replayable))
         except MotionTransError as exc:
             raise fail(exc) from exc

@@ -366,17 +366,26 @@ def write_parquet_atomic(path: Path, table: pa.Table) -> None:
     write_bytes_atomic(path, buf.getvalue())
 
 
-def table_markdown(metrics: dict[str, Any], header: str) -> str:
-    lines = [header, "", "| task | side | rollouts | SR | Score |", "|---|---|---|---|---|"]
+def table_markdown(metrics: dict[str, Any], header: str, replayable: dict[str, Any] | None = None) -> str:
+    """The per-task table; ``replayable``: a replay run's metrics, shown as the SR of replay per
+    human task (how robot-executable its transformed human motions are, before any learning)."""
+    extra = replayable is not None
+    head = "| task | side | rollouts | SR | Score |" + (" replayable |" if extra else "")
+    lines = [header, "", head, "|---|---|---|---|---|" + ("---|" if extra else "")]
     for name, t in metrics["tasks"].items():
-        lines.append(f"| {name} | {t['embodiment']} | {t['rollouts']} | {t['sr']:.2f} | {t['score']:.3f} |")
+        row = f"| {name} | {t['embodiment']} | {t['rollouts']} | {t['sr']:.2f} | {t['score']:.3f} |"
+        if replayable is not None:
+            replay = replayable["tasks"].get(name)
+            row += f" {replay['sr']:.2f} |" if replay is not None else " - |"
+        lines.append(row)
     m = metrics["mean"]
     for side in ("human", "robot"):
         if m[f"{side}_tasks"]:
-            lines.append(
+            row = (
                 f"| **mean {side}** | {side} | {m[f'{side}_tasks']} tasks | "
                 f"{m[f'{side}_sr']:.2f} | {m[f'{side}_score']:.3f} |"
             )
+            lines.append(row + (" |" if extra else ""))
     return "\n".join(lines) + "\n"
 
 
@@ -447,8 +456,10 @@ def evaluate(
     *,
     checkpoint: Path | str | None = None,
     replay: ReplayInputs | None = None,
+    replayable: Path | str | None = None,
 ) -> EvaluationResult:
-    """Run the evaluation and write ``out_dir`` (see the module docstring)."""
+    """Run the evaluation and write ``out_dir`` (see the module docstring). ``replayable``: a replay
+    run's metrics.json, whose SR per human task becomes the table's "replayable" column."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     spec = PolicySpec(config.policy, Path(checkpoint) if checkpoint is not None else None)
@@ -483,7 +494,10 @@ def evaluate(
     outcomes: list[RolloutOutcome] = [r.result.outcome for r in results]
     metrics = write_metrics(out / "metrics.json", outcomes)
     write_parquet_atomic(out / "rollouts.parquet", rollout_rows(config, results))
-    table = table_markdown(metrics, header)
+    import json
+
+    replay_metrics = json.loads(Path(replayable).read_text()) if replayable is not None else None
+    table = table_markdown(metrics, header, replay_metrics)
     write_bytes_atomic(out / "table.md", table.encode())
     write_bar_plot(out / "tasks.png", metrics, header.split(",")[0])
     write_contact_sheet(out / "contact_sheet.png", results)

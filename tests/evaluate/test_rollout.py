@@ -11,7 +11,7 @@ from motiontrans.evaluate.executor import ExecutionConfig
 from motiontrans.evaluate.policies import PolicySpec, make_policy
 from motiontrans.evaluate.recording import RolloutRecorder
 from motiontrans.evaluate.rollout import run_rollout
-from motiontrans.evaluate.run import EvaluateConfig, evaluate
+from motiontrans.evaluate.run import EvaluateConfig, evaluate, table_markdown
 from motiontrans.recording import validate_file
 from motiontrans.sim.env import FAILURE_TIMEOUT, MotionTransEnv
 
@@ -70,3 +70,6 @@ def test_evaluation_folder(tmp_path) -> None:
     for name in ("tasks.png", "contact_sheet.png", "table.md"):
         assert (tmp_path / name).stat().st_size > 0
     assert "| press_stapler | human | 1 | 1.00 | 1.000 |" in result.table
+    with_replay = table_markdown(metrics, "h", {"tasks": {"press_stapler": {"sr": 0.5}}})
+    assert "| press_stapler | human | 1 | 1.00 | 1.000 | 0.50 |" in with_replay
+    assert "| press_mouse | robot | 1 | 1.00 | 1.000 | - |" in with_replay

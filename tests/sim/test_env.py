@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -9,8 +11,11 @@ from gymnasium.utils.env_checker import check_env
 
 import motiontrans.sim  # noqa: F401 - registers MotionTrans-v0
 from motiontrans.errors import ConfigError
+from motiontrans.recording import read_session
 from motiontrans.sim import episode as E
+from motiontrans.sim.calibration_session import truth_path
 from motiontrans.sim.env import ENV_ID, FAILURE_TIMEOUT, FAILURE_UNREACHABLE, MotionTransEnv
+from motiontrans.sim.recorders import arrangement_from_meta, arrangement_json
 from motiontrans.sim.synth import SynthConfig, synth
 
 TASK = "press_mouse"  # the shortest robot demo
@@ -99,3 +104,8 @@ def test_evaluation_seeds_are_disjoint_from_data_seeds(tmp_path, monkeypatch) ->
     evaluation = set(texts)
     assert len(evaluation) == 10 and all(t.startswith(f"{E.EVALUATION_NAMESPACE}/") for t in evaluation)
     assert not data & evaluation
+    # The human take's arrangement is in its recording's metadata, equal to the ground truth.
+    take = tmp_path / "raw" / "press_stapler-h0000.mcap"
+    arrangement, distractors = arrangement_from_meta(read_session(take).meta)
+    truth = json.loads(truth_path(take).read_text())["arrangement"]
+    assert arrangement_json(arrangement, distractors) == truth
