@@ -25,10 +25,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "motiontrans"
 # Stages that exist to drive the simulator (the only stage modules allowed to import motiontrans.sim).
-SIM_STAGES = frozenset({"stages/synth.py", "stages/evaluate.py"})
-# Packages that exist to drive the simulator besides motiontrans/sim itself: evaluation in
-# simulation rolls policies out in the simulated world.
-SIM_PACKAGES = frozenset({"motiontrans/evaluate/"})
+SIM_STAGES = frozenset({"stages/synth.py"})
 # Imported by every stage, but only docstrings and a version string: not listed in dvc.yaml.
 TRIVIAL_PACKAGE_ROOTS = frozenset({"motiontrans/__init__.py", "stages/__init__.py"})
 
@@ -114,7 +111,7 @@ def test_package_never_imports_tests():
 
 
 def test_pipeline_does_not_import_the_simulator():
-    allowed = frozenset({"motiontrans/sim/", "motiontrans/testing/", *SIM_PACKAGES, *SIM_STAGES})
+    allowed = frozenset({"motiontrans/sim/", "motiontrans/testing/", *SIM_STAGES})
     found = violations(_sources("motiontrans", "stages", "flows"), "motiontrans.sim", allowed)
     assert not found, "pipeline code must not depend on motiontrans.sim:\n" + "\n".join(found)
 
