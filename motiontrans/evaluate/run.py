@@ -1,0 +1,504 @@
+"""An evaluation run: every (task, arrangement) rolled out in parallel worker processes, then the
+outputs of one policy's evaluation folder.
+
+Outputs (``out_dir``):
+
+- ``metrics.json`` — :mod:`motiontrans.evaluate.metrics` (SR and Score per task and the human /
+  robot means);
+- ``rollouts.parquet`` — one row per rollout (:data:`ROLLOUT_SCHEMA`); ``wall_s`` and the
+  ``*_s`` cost columns are measured times, the only columns that differ between equal runs;
+- ``tasks.png`` — SR and Score per task (a DVC image plot);
+- ``table.md`` — the per-task table ``make demo`` prints;
+- ``rollouts/<session id>.mcap`` — each rollout as a robot session (recording format v1);
+- ``contact_sheet.png`` — first / middle / last frame of each rollout.
+
+Rollouts are independent (a worker builds one world per task and reuses it), so the result of a
+rollout does not depend on which worker ran it: arrangements come from the evaluation seed set and
+the index, the policy's noise from (policy seed, task, index).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import multiprocessing
+import os
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pyarrow as pa
+
+from motiontrans.errors import ConfigError
+from motiontrans.evaluate.executor import ExecutionConfig
+from motiontrans.evaluate.metrics import RolloutOutcome, write_metrics
+from motiontrans.evaluate.policies import POLICIES, PolicySpec, ReplayPolicy, RolloutPolicy, make_policy
+from motiontrans.evaluate.recording import FrameSampler, RolloutRecorder, Sinks, rollout_session_id
+from motiontrans.evaluate.rollout import RolloutResult, run_rollout
+from motiontrans.io import write_bytes_atomic
+
+if TYPE_CHECKING:
+    from motiontrans.evaluate.replay import ReplaySource
+from motiontrans.sim.episode import seed_text
+from motiontrans.sim.robot_demo import ROBOT_HZ
+from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
+from motiontrans.sim.tasks import TASKS
+
+# The embedded default: a few human and robot tasks of the synth set (the demo policy knows them).
+DEFAULT_TASKS = ("bread_bucket", "banana_plate", "press_stapler", "bread_pad", "press_mouse", "push_cube")
+ROLLOUTS_DIR = "rollouts"
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """Params section ``evaluate``."""
+
+    policy: str = "model"  # a POLICIES name: model | scripted | replay | hold
+    tasks: tuple[str, ...] = DEFAULT_TASKS
+    arrangements: int = 10  # per task, as in the paper
+    seed_set: int = 0  # evaluation seed set (disjoint from every data seed by construction)
+    scene: str = DEFAULT_SCENE  # an unseen background: any other scene
+    width: int = 640  # rendered camera frame (the policy's crop scales with it)
+    height: int = 360
+    time_limit_s: float | None = None  # None: time_limit_factor x the task's longest scripted demo
+    time_limit_factor: float = 2.0
+    ensemble: bool = False  # temporal ensembling (4 chunks, weights exp(-0.1 i))
+    anchor: str = "measured"  # the pose relative actions start from: measured | commanded
+    execute_steps: int = 8  # policy steps executed before re-planning (of T_A = 16)
+    distractors: bool = True  # the scene's own clutter
+    workers: int = 2  # rollout processes (1: in this process)
+    record: bool = True  # write each rollout as a recording
+    policy_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ConfigError(
+                f"evaluate.policy: unknown policy {self.policy!r} (known: {', '.join(POLICIES)})"
+            )
+        unknown = [t for t in self.tasks if t not in TASKS]
+        if unknown:
+            raise ConfigError(f"evaluate.tasks: unknown task(s) {', '.join(unknown)}")
+        if len(set(self.tasks)) != len(self.tasks) or not self.tasks:
+            raise ConfigError("evaluate.tasks: list each task once, at least one")
+        if self.scene not in SCENES:
+            raise ConfigError(f"evaluate.scene: unknown scene {self.scene!r} (known: {', '.join(SCENES)})")
+        checks = [
+            (self.arrangements >= 1, "arrangements must be >= 1"),
+            (self.workers >= 1, "workers must be >= 1"),
+            (self.time_limit_s is None or self.time_limit_s > 0, "time_limit_s must be positive"),
+            (self.time_limit_factor > 0, "time_limit_factor must be positive"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ConfigError(f"evaluate: {message}")
+        ExecutionConfig(execute_steps=self.execute_steps, anchor=self.anchor)  # validates
+
+    def execution(self, action_horizon: int = 16, proprio_horizon: int = 2) -> ExecutionConfig:
+        return ExecutionConfig(
+            action_horizon=action_horizon,
+            execute_steps=min(self.execute_steps, action_horizon),
+            proprio_horizon=proprio_horizon,
+            ensemble=self.ensemble,
+            anchor=self.anchor,
+        )
+
+
+@dataclass(frozen=True)
+class Job:
+    task: str
+    index: int
+    source: ReplaySource | None = None  # replay: the human episode (index: its rank in the task)
+
+    @property
+    def session_id(self) -> str:
+        return self.source.session_id if self.source is not None else ""
+
+
+@dataclass(frozen=True)
+class ReplayInputs:
+    """Where replay finds the human episodes: the prepare, raw and calibrate stages' outputs."""
+
+    prepared: Path
+    raw: Path
+    calibration: Path
+
+
+@dataclass(frozen=True)
+class JobResult:
+    job: Job
+    result: RolloutResult
+    frames: list[np.ndarray] = field(default_factory=list)
+
+
+def policy_seed(config: EvaluateConfig, job: Job) -> int:
+    """The policy's noise seed for one rollout (independent of the worker that runs it)."""
+    import hashlib
+
+    text = seed_text("policy", config.policy_seed, job.task, job.index).encode()
+    return int.from_bytes(hashlib.sha256(text).digest()[:8], "little") >> 1
+
+
+class _Worker:
+    """One process's state: the policy and one environment per task."""
+
+    def __init__(self, config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
+        self.config = config
+        self.spec = spec
+        self.out_dir = out_dir
+        # replay builds one policy per episode (in run); every other policy is built once
+        self.policy: RolloutPolicy | None = make_policy(spec) if spec.name != "replay" else None
+        self.envs: dict[tuple[str, str], Any] = {}
+        self.limits: dict[str, int] = {}
+
+    def env(self, task: str, scene: str, uses_images: bool) -> Any:
+        from motiontrans.sim.env import MotionTransEnv
+
+        if (task, scene) not in self.envs:
+            c = self.config
+            env = MotionTransEnv(
+                task,
+                scene,
+                width=c.width,
+                height=c.height,
+                seed_set=c.seed_set,
+                time_limit_factor=c.time_limit_factor,
+                distractors=c.distractors,
+                render_images=uses_images or c.record,
+            )
+            self.envs[(task, scene)] = env
+            if task in self.limits:
+                pass
+            elif c.time_limit_s is not None:
+                self.limits[task] = math.ceil(c.time_limit_s * ROBOT_HZ)
+            else:  # the longest scripted demonstration over the evaluated arrangements
+                self.limits[task] = max(env.draw(i).max_steps for i in range(c.arrangements))
+        return self.envs[(task, scene)]
+
+    def run(self, job: Job) -> JobResult:
+        c = self.config
+        policy = self.policy
+        options: dict[str, Any] = {}
+        scene = c.scene
+        label = job.session_id
+        if job.source is not None:
+            from motiontrans.evaluate.replay import load_replay, replay_options, trim_to_reachable_start
+
+            scene = job.source.scene or c.scene
+            env = self.env(job.task, scene, False)
+            data, dropped = trim_to_reachable_start(load_replay(job.source), env.reachable)
+            policy = ReplayPolicy(dataclasses.replace(self.spec, source=job.source), data)
+            options = replay_options(data, c.time_limit_factor)
+            label = f"{job.session_id} (from frame {dropped})" if dropped else job.session_id
+        assert policy is not None
+        env = self.env(job.task, scene, policy.uses_images)
+        if "max_steps" not in options:
+            options["max_steps"] = self.limits[job.task]
+        sampler = FrameSampler()
+        sinks: list[RolloutRecorder | FrameSampler] = [sampler]
+        recorder = None
+        if c.record and self.out_dir is not None:
+            name = job.session_id or rollout_session_id(job.task, job.index, c.policy)
+            name = f"eval-{c.policy}-{name}" if job.session_id else name
+            recorder = RolloutRecorder(
+                self.out_dir / ROLLOUTS_DIR / f"{name}.mcap", policy=c.policy, seed_set=c.seed_set
+            )
+            sinks.append(recorder)
+        horizon = policy.action_horizon
+        proprio = int(getattr(policy, "proprio_horizon", 2))
+        try:
+            result = run_rollout(
+                env,
+                policy,
+                c.execution(horizon, proprio),
+                job.index,
+                policy_seed=policy_seed(c, job),
+                options=options,
+                sink=Sinks(sinks),
+                label=label,
+            )
+        except BaseException:
+            if recorder is not None:
+                recorder.abort()
+            raise
+        return JobResult(job, result, sampler.picked)
+
+    def close(self) -> None:
+        for env in self.envs.values():
+            env.close()
+
+
+_WORKER: _Worker | None = None
+
+
+def _init(config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
+    global _WORKER
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker: the pool is the parallelism
+    _WORKER = _Worker(config, spec, out_dir)
+
+
+def _run(job: Job) -> JobResult:
+    assert _WORKER is not None
+    return _WORKER.run(job)
+
+
+def jobs(config: EvaluateConfig, replay: ReplayInputs | None = None) -> list[Job]:
+    """(task, arrangement) pairs; for replay, one job per human episode of the tasks."""
+    if config.policy != "replay":
+        return [Job(task, i) for task in config.tasks for i in range(config.arrangements)]
+    if replay is None:
+        raise ConfigError("evaluate: policy replay needs the prepared, raw and calibration folders")
+    from motiontrans.evaluate.replay import find_sources
+
+    sources = find_sources(replay.prepared, replay.raw, replay.calibration, config.tasks)
+    ranks: dict[str, int] = {}
+    out = []
+    for source in sorted(sources, key=lambda s: (s.task, s.session_id)):
+        out.append(Job(source.task, ranks.setdefault(source.task, 0), source))
+        ranks[source.task] += 1
+    return out
+
+
+def run_jobs(
+    config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None, todo: list[Job]
+) -> Iterator[JobResult]:
+    """Every rollout, in (task, index) order whatever the worker count."""
+    if config.workers == 1 or len(todo) == 1:
+        worker = _Worker(config, spec, out_dir)
+        try:
+            yield from (worker.run(job) for job in todo)
+        finally:
+            worker.close()
+        return
+    # spawn: MuJoCo's GL context and torch's threads do not survive a fork
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        max_workers=min(config.workers, len(todo)),
+        mp_context=context,
+        initializer=_init,
+        initargs=(config, spec, out_dir),
+    ) as pool:
+        yield from pool.map(_run, todo, chunksize=1)
+
+
+# ------------------------------------------------------------------------------------------------
+# Outputs
+# ------------------------------------------------------------------------------------------------
+ROLLOUT_SCHEMA = pa.schema(
+    [
+        ("task", pa.string()),
+        ("embodiment", pa.string()),
+        ("policy", pa.string()),
+        ("seed_set", pa.int64()),
+        ("index", pa.int64()),
+        ("session_id", pa.string()),
+        ("success", pa.bool_()),
+        ("score", pa.float64()),
+        ("points", pa.int64()),
+        (
+            "stages",
+            pa.list_(
+                pa.struct(
+                    [
+                        ("name", pa.string()),
+                        ("points", pa.int64()),
+                        ("achieved", pa.bool_()),
+                        ("counted", pa.bool_()),
+                    ]
+                )
+            ),
+        ),
+        ("steps", pa.int64()),
+        ("plans", pa.int64()),
+        ("failure", pa.string()),
+        ("wall_s", pa.float64()),
+        ("render_s", pa.float64()),
+        ("physics_s", pa.float64()),
+        ("ik_s", pa.float64()),
+        ("policy_s", pa.float64()),
+    ]
+)
+
+
+def rollout_rows(config: EvaluateConfig, results: Sequence[JobResult]) -> pa.Table:
+    rows = []
+    for r in results:
+        o, sec = r.result.outcome, r.result.seconds
+        rows.append(
+            {
+                "task": o.task,
+                "embodiment": TASKS.get(o.task).embodiment,
+                "policy": config.policy,
+                "seed_set": config.seed_set,
+                "index": o.seed,
+                "session_id": str(o.extra.get("label", "")),
+                "success": o.success,
+                "score": o.score,
+                "points": o.report.points,
+                "stages": [
+                    {"name": s.name, "points": s.points, "achieved": s.achieved, "counted": s.counted}
+                    for s in o.report.stages
+                ],
+                "steps": r.result.steps,
+                "plans": r.result.plans,
+                "failure": o.failure,
+                "wall_s": r.result.wall_s,
+                "render_s": float(sec.get("render", 0.0)),
+                "physics_s": float(sec.get("physics", 0.0)),
+                "ik_s": float(sec.get("ik", 0.0)),
+                "policy_s": float(sec.get("policy", 0.0)),
+            }
+        )
+    return pa.Table.from_pylist(rows, schema=ROLLOUT_SCHEMA)
+
+
+def write_parquet_atomic(path: Path, table: pa.Table) -> None:
+    import io
+
+    import pyarrow.parquet as pq
+
+    buf = io.BytesIO()
+    pq.write_table(table, buf, compression="zstd")
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def table_markdown(metrics: dict[str, Any], header: str, replayable: dict[str, Any] | None = None) -> str:
+    """The per-task table; ``replayable``: a replay run's metrics, shown as the SR of replay per
+    human task (how robot-executable its transformed human motions are, before any learning)."""
+    extra = replayable is not None
+    head = "| task | side | rollouts | SR | Score |" + (" replayable |" if extra else "")
+    lines = [header, "", head, "|---|---|---|---|---|" + ("---|" if extra else "")]
+    for name, t in metrics["tasks"].items():
+        row = f"| {name} | {t['embodiment']} | {t['rollouts']} | {t['sr']:.2f} | {t['score']:.3f} |"
+        if replayable is not None:
+            replay = replayable["tasks"].get(name)
+            row += f" {replay['sr']:.2f} |" if replay is not None else " - |"
+        lines.append(row)
+    m = metrics["mean"]
+    for side in ("human", "robot"):
+        if m[f"{side}_tasks"]:
+            row = (
+                f"| **mean {side}** | {side} | {m[f'{side}_tasks']} tasks | "
+                f"{m[f'{side}_sr']:.2f} | {m[f'{side}_score']:.3f} |"
+            )
+            lines.append(row + (" |" if extra else ""))
+    return "\n".join(lines) + "\n"
+
+
+def write_bar_plot(path: Path, metrics: dict[str, Any], title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(metrics["tasks"])
+    sr = [metrics["tasks"][n]["sr"] for n in names]
+    sc = [metrics["tasks"][n]["score"] for n in names]
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.7 * len(names) + 1.5), 3.2), dpi=100)
+    ax.bar(x - 0.2, sr, 0.4, label="SR")
+    ax.bar(x + 0.2, sc, 0.4, label="Score")
+    ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    import io
+
+    buf = io.BytesIO()
+    # no timestamps in the PNG: equal results give equal bytes
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    plt.close(fig)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def write_contact_sheet(path: Path, results: Sequence[JobResult]) -> None:
+    """One row per rollout: its first, middle and last frame, labelled with the outcome."""
+    import cv2
+
+    shown = [r for r in results if r.frames]
+    if not shown:
+        return
+    h, w = shown[0].frames[0].shape[:2]
+    sheet = np.full((len(shown) * h, 3 * w, 3), 24, dtype=np.uint8)
+    for row, r in enumerate(shown):
+        o = r.result.outcome
+        verdict = "ok" if o.success else o.failure
+        for col, frame in enumerate(r.frames):
+            tile = np.ascontiguousarray(frame)
+            if col == 0:
+                label = f"{o.task} #{o.seed} {verdict} {o.score:.2f}"
+                cv2.rectangle(tile, (0, 0), (w, 14), (0, 0, 0), thickness=-1)
+                cv2.putText(
+                    tile, label, (3, 10), cv2.FONT_HERSHEY_SIMPLEX, 0.32, (255, 255, 255), 1, cv2.LINE_AA
+                )
+            sheet[row * h : (row + 1) * h, col * w : (col + 1) * w] = tile
+    ok, png = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise RuntimeError("PNG encoding failed")
+    write_bytes_atomic(path, png.tobytes())
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    metrics: dict[str, Any]
+    results: list[JobResult]
+    table: str
+
+
+def evaluate(
+    config: EvaluateConfig,
+    out_dir: Path | str,
+    *,
+    checkpoint: Path | str | None = None,
+    replay: ReplayInputs | None = None,
+    replayable: Path | str | None = None,
+) -> EvaluationResult:
+    """Run the evaluation and write ``out_dir`` (see the module docstring). ``replayable``: a replay
+    run's metrics.json, whose SR per human task becomes the table's "replayable" column."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    spec = PolicySpec(config.policy, Path(checkpoint) if checkpoint is not None else None)
+    header = f"Evaluation of policy `{config.policy}`"
+    if config.policy == "model":
+        from motiontrans.policy.checkpoint import read_metadata
+
+        assert spec.checkpoint is not None
+        meta = read_metadata(spec.checkpoint)
+        missing = [t for t in config.tasks if t not in meta["tasks"]]
+        if missing:
+            raise ConfigError(
+                f"evaluate.tasks: the model at {spec.checkpoint} was not trained on {', '.join(missing)}"
+            )
+        steps = meta.get("training", {}).get("steps", "?")
+        header += f" ({spec.checkpoint}, trained for {steps} steps)"
+    if config.policy == "replay":
+        header += ", the human episodes in their own scenes (replayable: SR of replay per human task)"
+    else:
+        header += (
+            f", seed set {config.seed_set}, scene {config.scene}, {config.arrangements} arrangements a task"
+        )
+    if config.record:
+        recordings = out / ROLLOUTS_DIR
+        recordings.mkdir(parents=True, exist_ok=True)
+        for stale in recordings.glob("*.mcap"):  # a rerun writes the current set only
+            os.unlink(stale)
+    todo = jobs(config, replay)
+    if not todo:
+        raise ConfigError(f"evaluate: nothing to roll out for tasks {', '.join(config.tasks)}")
+    results = list(run_jobs(config, spec, out, todo))
+    outcomes: list[RolloutOutcome] = [r.result.outcome for r in results]
+    metrics = write_metrics(out / "metrics.json", outcomes)
+    write_parquet_atomic(out / "rollouts.parquet", rollout_rows(config, results))
+    import json
+
+    replay_metrics = json.loads(Path(replayable).read_text()) if replayable is not None else None
+    table = table_markdown(metrics, header, replay_metrics)
+    write_bytes_atomic(out / "table.md", table.encode())
+    write_bar_plot(out / "tasks.png", metrics, header.split(",")[0])
+    write_contact_sheet(out / "contact_sheet.png", results)
+    return EvaluationResult(metrics, results, table)
