@@ -352,3 +352,149 @@ stages:
       - data/models/finetuned/plots/metrics:
           x: step
           cache: true
+  evaluate_scripted:
+    cmd: >-
+      motiontrans evaluate --policy scripted --out data/evaluate/scripted --params params.yaml
+    deps:
+      - motiontrans/sim
+      - motiontrans/evaluate
+      - motiontrans/policy
+      - motiontrans/robots
+      - motiontrans/human
+      - motiontrans/calibration
+      - motiontrans/recording/__init__.py
+      - motiontrans/recording/codec.py
+      - motiontrans/recording/schema.py
+      - motiontrans/recording/writer.py
+      - motiontrans/dataset/__init__.py
+      - motiontrans/dataset/chunking.py
+      - motiontrans/dataset/images.py
+      - motiontrans/dataset/imagestore.py
+      - motiontrans/dataset/loader.py
+      - motiontrans/dataset/normalize.py
+      - motiontrans/dataset/poses.py
+      - motiontrans/dataset/schema.py
+      - motiontrans/dataset/stats.py
+      - motiontrans/config.py
+      - motiontrans/errors.py
+      - motiontrans/geometry.py
+      - motiontrans/interim.py
+      - motiontrans/io.py
+      - motiontrans/mjcf_xml.py
+      - motiontrans/registry.py
+      - motiontrans/workspace.py
+      - stages/evaluate.py
+      - stages/common.py
+    params:
+      - evaluate
+    outs:
+      - data/evaluate/scripted/rollouts
+      - data/evaluate/scripted/rollouts.parquet
+      - data/evaluate/scripted/table.md
+      - data/evaluate/scripted/contact_sheet.png
+    metrics:
+      - data/evaluate/scripted/metrics.json:
+          cache: true
+    plots:
+      - data/evaluate/scripted/tasks.png:
+          cache: true
+  evaluate_replay:
+    cmd: >-
+      motiontrans evaluate --policy replay --prepared data/prepared --raw data/raw
+      --calibration data/calibration --out data/evaluate/replay --params params.yaml
+    deps:
+      - data/prepared
+      - data/raw
+      - data/calibration
+      - motiontrans/sim
+      - motiontrans/evaluate
+      - motiontrans/policy
+      - motiontrans/robots
+      - motiontrans/human
+      - motiontrans/calibration
+      - motiontrans/recording/__init__.py
+      - motiontrans/recording/codec.py
+      - motiontrans/recording/schema.py
+      - motiontrans/recording/writer.py
+      - motiontrans/dataset/__init__.py
+      - motiontrans/dataset/chunking.py
+      - motiontrans/dataset/images.py
+      - motiontrans/dataset/imagestore.py
+      - motiontrans/dataset/loader.py
+      - motiontrans/dataset/normalize.py
+      - motiontrans/dataset/poses.py
+      - motiontrans/dataset/schema.py
+      - motiontrans/dataset/stats.py
+      - motiontrans/config.py
+      - motiontrans/errors.py
+      - motiontrans/geometry.py
+      - motiontrans/interim.py
+      - motiontrans/io.py
+      - motiontrans/mjcf_xml.py
+      - motiontrans/registry.py
+      - motiontrans/workspace.py
+      - stages/evaluate.py
+      - stages/common.py
+    params:
+      - evaluate
+    outs:
+      - data/evaluate/replay/rollouts
+      - data/evaluate/replay/rollouts.parquet
+      - data/evaluate/replay/table.md
+      - data/evaluate/replay/contact_sheet.png
+    metrics:
+      - data/evaluate/replay/metrics.json:
+          cache: true
+    plots:
+      - data/evaluate/replay/tasks.png:
+          cache: true
+  evaluate:
+    cmd: >-
+      motiontrans evaluate --model data/models/default --replayable data/evaluate/replay/metrics.json
+      --out data/evaluate/default --params params.yaml
+    deps:
+      - data/models/default/ema.safetensors
+      - data/models/default/policy.json
+      - data/evaluate/replay/metrics.json
+      - motiontrans/sim
+      - motiontrans/evaluate
+      - motiontrans/policy
+      - motiontrans/robots
+      - motiontrans/human
+      - motiontrans/calibration
+      - motiontrans/recording/__init__.py
+      - motiontrans/recording/codec.py
+      - motiontrans/recording/schema.py
+      - motiontrans/recording/writer.py
+      - motiontrans/dataset/__init__.py
+      - motiontrans/dataset/chunking.py
+      - motiontrans/dataset/images.py
+      - motiontrans/dataset/imagestore.py
+      - motiontrans/dataset/loader.py
+      - motiontrans/dataset/normalize.py
+      - motiontrans/dataset/poses.py
+      - motiontrans/dataset/schema.py
+      - motiontrans/dataset/stats.py
+      - motiontrans/config.py
+      - motiontrans/errors.py
+      - motiontrans/geometry.py
+      - motiontrans/interim.py
+      - motiontrans/io.py
+      - motiontrans/mjcf_xml.py
+      - motiontrans/registry.py
+      - motiontrans/workspace.py
+      - stages/evaluate.py
+      - stages/common.py
+    params:
+      - evaluate
+    outs:
+      - data/evaluate/default/rollouts
+      - data/evaluate/default/rollouts.parquet
+      - data/evaluate/default/table.md
+      - data/evaluate/default/contact_sheet.png
+    metrics:
+      - data/evaluate/default/metrics.json:
+          cache: true
+    plots:
+      - data/evaluate/default/tasks.png:
+          cache: true

@@ -172,6 +172,25 @@ finetune:                           # few-shot: the trained policy + N robot dem
   checkpoint_every: 30
   seed: 0
 
+
+evaluate:                           # policy rollouts in simulation, on held-out arrangements
+  policy: model                     # model | scripted | replay | hold (the stages' --policy overrides it)
+  tasks: [bread_bucket, banana_plate, press_stapler, bread_pad, press_mouse, push_cube]
+  arrangements: 3                   # per task (paper: 10)
+  seed_set: 0                       # disjoint from every data seed by construction
+  scene: green_table                # another scene: an unseen background
+  width: 640                        # rendered camera frame (the policy's crop scales with it)
+  height: 360
+  time_limit_s: null                # null: time_limit_factor x the task's longest scripted demo
+  time_limit_factor: 2.0
+  ensemble: false                   # temporal ensembling (4 chunks, weights exp(-0.1 i))
+  execute_steps: 8                  # of T_A = 16, then re-plan (paper)
+  anchor: measured                  # measured (paper) | commanded: the pose relative actions start from
+  distractors: true
+  workers: 2                        # rollout processes
+  record: true                      # each rollout as a format-v1 robot recording
+  policy_seed: 0
+
 export_lerobot:                     # the shards as a LeRobotDataset v3.0 folder (exports/dvc.yaml, not in plain dvc repro)
   images: jpeg                      # jpeg (the JPEG bytes as they are) | video (AV1 mp4 through PyAV)
   camera: zed_left                  # the image feature is observation.images.zed_left
