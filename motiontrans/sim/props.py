@@ -565,6 +565,180 @@ def charger(name: str = "charger", rgba: Rgba = (0.96, 0.96, 0.95, 1.0)) -> Prop
 
 
 # ----------------------------------------------------------------------------------------------
+# Lids, cloth and liquids (only the tasks that need them put these in a world)
+# ----------------------------------------------------------------------------------------------
+VERTEX_AXES = ("x", "y", "z")
+BOX_LID_RANGE = (0.0, 2.0)  # rad: closed on the walls .. fallen open past vertical onto its stop
+
+
+def lidded_box(name: str, rgba: Rgba, half_size: float = 0.07, height: float = 0.08) -> Prop:
+    """A square box with a cap-style lid hinged along its far top edge (+x) and a pull tab
+    overhanging the front (-x) edge: lifting the tab swings the lid up and back. Joint
+    ``<name>_lid`` is 0 when closed; the lid is a child of the box, so MuJoCo never collides it
+    with the walls (the joint's lower limit holds it shut)."""
+    t = 0.008
+    xml = _g(rgba, type="box", size=(half_size, half_size, t / 2.0), pos=(0, 0, t / 2.0))
+    wall_h = (height - t) / 2.0
+    for sx, sy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        size = (t / 2.0, half_size, wall_h) if sx else (half_size, t / 2.0, wall_h)
+        pos = (sx * (half_size - t / 2.0), sy * (half_size - t / 2.0), t + wall_h)
+        xml += _g(rgba, type="box", size=size, pos=pos)
+    lid = f"<body {attrs(name=f'{name}_lid_body', pos=(half_size, 0, height))}>"
+    lid += (
+        f"<joint {attrs(name=f'{name}_lid', type='hinge', axis=(0, 1, 0), range=BOX_LID_RANGE)} "
+        f'limited="true" {attrs(damping=0.05, frictionloss=0.005)}/>'
+    )
+    lid += _g(
+        rgba,
+        300.0,
+        type="box",
+        size=(half_size + 0.004, half_size + 0.004, 0.004),
+        pos=(-half_size, 0, 0.004),
+    )
+    tab_rgba = (rgba[0] * 0.8, rgba[1] * 0.8, rgba[2] * 0.8, 1.0)
+    lid += _g(tab_rgba, 300.0, type="box", size=(0.015, 0.025, 0.002), pos=(-2 * half_size - 0.012, 0, 0.002))
+    lid += "</body>"
+    xml += lid
+    return Prop(
+        name,
+        xml,
+        movable=False,
+        radius=half_size * 1.45,
+        height=height + 0.008,
+        support_z=t,
+        rim_z=height,
+        inner_radius=half_size - 0.012,
+        joints=(f"{name}_lid",),
+        shape="square",
+        # the hinge line's centre and the pull tab's middle (box frame, lid closed)
+        points={"hinge": (half_size, 0.0, height), "tab": (-half_size - 0.019, 0.0, height + 0.002)},
+    )
+
+
+def grid_vertices(count: tuple[int, int], spacing: float, z: float) -> np.ndarray:
+    """(n, 3) rest positions of a ``flexcomp`` grid's vertices in its body frame, in MuJoCo's vertex
+    order (the index runs fastest along y)."""
+    nx, ny = count
+    return np.array(
+        [
+            ((ix - (nx - 1) / 2.0) * spacing, (iy - (ny - 1) / 2.0) * spacing, z)
+            for ix in range(nx)
+            for iy in range(ny)
+        ]
+    )
+
+
+CLOTH_COUNT = (7, 5)
+CLOTH_SPACING = 0.03
+CLOTH_RADIUS = 0.004
+
+
+def cloth(
+    name: str, rgba: Rgba, count: tuple[int, int] = CLOTH_COUNT, spacing: float = CLOTH_SPACING
+) -> Prop:
+    """A towel: MuJoCo's own 2-D flex (``flexcomp`` grid, one vertex body with 3 slide joints per
+    node, edges held by equality constraints: inextensible but free to bend and fold). The body is
+    static and only places the cloth at reset; each vertex coordinate is a prop joint
+    ``"<name>_<i>:<axis>"`` (offset from its rest position, in the prop frame)."""
+    nx, ny = count
+    xml = (
+        f"<flexcomp {attrs(name=name, type='grid', count=(nx, ny, 1), spacing=(spacing, spacing, spacing))} "
+        f"{attrs(pos=(0, 0, CLOTH_RADIUS + 0.001), radius=CLOTH_RADIUS, dim=2, mass=0.04, rgba=rgba)}>"
+        f'<contact {attrs(condim=3, solref=(0.01, 1.0), friction=PROP_FRICTION)} selfcollide="none"/>'
+        f"<edge {attrs(equality=True, damping=0.01)}/>"
+        "</flexcomp>"
+    )
+    n = nx * ny
+    return Prop(
+        name,
+        xml,
+        movable=False,
+        radius=0.5 * math.hypot(nx - 1, ny - 1) * spacing + 0.02,
+        height=2 * CLOTH_RADIUS,
+        joints=tuple(f"{name}_{i}:{a}" for i in range(n) for a in VERTEX_AXES),
+        shape="square",
+        inner_radius=0.5 * (min(nx, ny) - 1) * spacing,
+    )
+
+
+def cloth_rest(count: tuple[int, int] = CLOTH_COUNT, spacing: float = CLOTH_SPACING) -> np.ndarray:
+    """Rest vertex positions of :func:`cloth` in its prop frame."""
+    return grid_vertices(count, spacing, CLOTH_RADIUS + 0.001)
+
+
+PARTICLE_RADIUS = 0.007
+
+
+def particle_rest(
+    layers: int = 3, per_side: int = 2, pitch: float = 0.017, floor: float = 0.006
+) -> np.ndarray:
+    """Rest positions of the liquid particles: a small square stack inside a vessel's walls."""
+    off = (np.arange(per_side) - (per_side - 1) / 2.0) * pitch
+    return np.array(
+        [(x, y, floor + PARTICLE_RADIUS + 0.001 + k * pitch) for k in range(layers) for x in off for y in off]
+    )
+
+
+def liquid(name: str, rgba: Rgba, rest: np.ndarray) -> Prop:
+    """A liquid **approximated** by a few rigid spheres (``particle_rest``), each a body with three
+    slide joints under a static parent placed where the vessel stands at reset: gravity, the
+    vessel's walls and the target's walls decide where they go. A pour is scored by counting the
+    spheres that end in the target; no fluid dynamics (no splashing, viscosity or surface)."""
+    xml = ""
+    for i, p in enumerate(np.asarray(rest)):
+        xml += f"<body {attrs(name=f'{name}_{i}', pos=p)}>"
+        for axis in np.eye(3):
+            xml += f"<joint {attrs(type='slide', axis=axis, damping=0.0005)}/>"
+        xml += _g(
+            rgba, 1000.0, type="sphere", size=(PARTICLE_RADIUS,), friction=(0.3, 0.005, 0.0001), condim=3
+        )
+        xml += "</body>"
+    return Prop(
+        name,
+        xml,
+        movable=False,
+        radius=0.02,
+        height=0.1,
+        joints=tuple(f"{name}_{i}:{a}" for i in range(len(rest)) for a in VERTEX_AXES),
+    )
+
+
+def vessel(name: str, rgba: Rgba, radius: float = 0.034, height: float = 0.13) -> Prop:
+    """A graspable open-topped bottle / can: a floor and a ring of walls (particles pour out of the
+    top when tipped)."""
+    floor = 0.006
+    xml = _g(rgba, 400.0, type="cylinder", size=(radius, floor / 2.0), pos=(0, 0, floor / 2.0))
+    xml += _ring_walls(radius - 0.002, 0.004, height - floor, 14, rgba, z0=floor)
+    return Prop(
+        name,
+        xml,
+        movable=True,
+        radius=radius + 0.025,
+        height=height,
+        grasp_z=0.07,
+        grasp_width=2 * radius,
+        points={"mouth": (0.0, 0.0, height)},
+    )
+
+
+def pan(name: str, rgba: Rgba, radius: float = 0.1, height: float = 0.035) -> Prop:
+    """A shallow round pan (static): a disc floor and a low ring wall."""
+    floor = 0.005
+    xml = _g(rgba, type="cylinder", size=(radius, floor / 2.0), pos=(0, 0, floor / 2.0))
+    xml += _ring_walls(radius, 0.006, height - floor, 24, rgba, z0=floor)
+    return Prop(
+        name,
+        xml,
+        movable=False,
+        radius=radius + 0.03,
+        height=height,
+        support_z=floor,
+        rim_z=height,
+        inner_radius=radius - 0.005,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
 # Distractors
 # ----------------------------------------------------------------------------------------------
 def distractor(kind: str, name: str, rgba: Rgba) -> Prop:

@@ -43,6 +43,7 @@ HAND_ROOT = {"robot": "hand_base", "human": "avatar_"}
 GRASP_WELD_SOLREF = (0.01, 1.0)
 UPPER_ARM_BODY = "ego_upper_arm"
 SLEEVE_RGBA = (0.2, 0.28, 0.45, 1.0)
+VERTEX_AXES = ("x", "y", "z")
 
 
 @dataclass(frozen=True)
@@ -170,8 +171,7 @@ class World:
         self.joint_qpos: dict[str, int] = {}
         for prop in self.props.values():
             for joint in prop.joints:
-                jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint)
-                self.joint_qpos[joint] = int(m.jnt_qposadr[jid])
+                self.joint_qpos[joint] = self._joint_qpos_address(joint)
         self.weld_id = {
             name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"grasp_{name}")
             for name, prop in self.props.items()
@@ -226,6 +226,23 @@ class World:
             )
             return ("", frag.worldbody + sleeve, frag.actuator, frag.equality)
         return ("", "", "", "")
+
+    def _joint_qpos_address(self, joint: str) -> int:
+        """qpos address of a named joint, or of a vertex coordinate ``"<body>:<axis>"`` (axis x, y or
+        z): the axis-th of the three slide joints MuJoCo's ``flexcomp`` gives each vertex body of a
+        cloth. Those joints have no names, so the cloth's vertices are addressed through their bodies
+        and read and set like any other prop joint (traces, kinematic demos)."""
+        mj, m = self._mj, self.model
+        if ":" not in joint:
+            jid = mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, joint)
+            if jid < 0:
+                raise KeyError(f"no joint {joint!r} in the world model")
+            return int(m.jnt_qposadr[jid])
+        body, axis = joint.rsplit(":", 1)
+        bid = mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, body)
+        if bid < 0 or axis not in VERTEX_AXES or m.body_jntnum[bid] != len(VERTEX_AXES):
+            raise KeyError(f"no vertex coordinate {joint!r} (a flex vertex body with 3 slide joints)")
+        return int(m.jnt_qposadr[m.body_jntadr[bid] + VERTEX_AXES.index(axis)])
 
     def _hand_geoms(self) -> np.ndarray:
         m, mj = self.model, self._mj

@@ -8,7 +8,18 @@ import math
 from motiontrans.sim import props as P
 from motiontrans.sim.tasks.base import WORK_X, Task, register
 from motiontrans.sim.tasks.common import single_prop_arrange, success_when
-from motiontrans.sim.tasks.pick_place import PickPlaceSpec, pick_place_task
+from motiontrans.sim.tasks.lid import (
+    OPEN_BOX_PANDA_RUBRIC,
+    OPEN_BOX_RUBRIC,
+    arrange_box_alone,
+    arrange_box_and_panda,
+    open_box_panda_plan,
+    open_box_panda_stages,
+    open_box_plan,
+    open_box_stages,
+    open_box_success,
+)
+from motiontrans.sim.tasks.pick_place import PICK_SPECS, PickPlaceSpec, pick_place_task
 from motiontrans.sim.tasks.pour import POUR_RUBRIC, pour_arrange, pour_plan, pour_stages, pour_success
 from motiontrans.sim.tasks.press import (
     DICE_RUBRIC,
@@ -319,6 +330,49 @@ register(
         plan=flip_plan,
         stages=flip_stages,
         success=flip_success,
+    )
+)
+
+# --- the tasks that need lids, liquids and cloth (registered after the rigid ones, so the rigid
+# tasks' registry order, and everything derived from it, is unchanged) --------------------------
+register(
+    Task(
+        name="open_box_panda_box",
+        title="Open Box + Panda-Box",
+        prompt="first open the white cap style box then put toy panda to the box.",
+        embodiment="human",
+        skill="articulate",
+        props=(P.lidded_box("white_box", WHITE), P.toy_panda()),
+        rubric=OPEN_BOX_PANDA_RUBRIC,
+        arrange=arrange_box_and_panda,
+        plan=open_box_panda_plan,
+        stages=open_box_panda_stages,
+        success=success_when(open_box_panda_stages, "put"),
+        roles={"object": "toy_panda", "target": "white_box"},
+        initial_joints={"white_box_lid": 0.0},
+    )
+)
+PICK_SPECS["open_box_panda_box"] = PickPlaceSpec(
+    P.toy_panda(),
+    P.lidded_box("white_box", WHITE),
+    "drop",
+    symmetric=True,
+    object_yaw=(-math.pi / 2 - 0.5, -math.pi / 2 + 0.5),
+)
+register(
+    Task(
+        name="open_box",
+        title="Open Box",
+        prompt="open the white cap style box.",
+        embodiment="robot",
+        skill="articulate",
+        props=(P.lidded_box("white_box", WHITE),),
+        rubric=OPEN_BOX_RUBRIC,
+        arrange=arrange_box_alone,
+        plan=open_box_plan,
+        stages=open_box_stages,
+        success=open_box_success,
+        initial_joints={"white_box_lid": 0.0},
     )
 )
 

@@ -105,6 +105,8 @@ class PickPlaceSpec:
 
 
 _PICK_SPECS: dict[str, PickPlaceSpec] = {}
+# Tasks that combine another skill with a pick-place register their pick-place part here.
+PICK_SPECS = _PICK_SPECS
 
 
 def _xy(placement: Placement) -> FloatArray:
