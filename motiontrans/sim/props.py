@@ -703,9 +703,11 @@ def liquid(name: str, rgba: Rgba, rest: np.ndarray) -> Prop:
     )
 
 
-def vessel(name: str, rgba: Rgba, radius: float = 0.034, height: float = 0.13) -> Prop:
+def vessel(
+    name: str, rgba: Rgba, radius: float = 0.034, height: float = 0.16, grasp_z: float = 0.055
+) -> Prop:
     """A graspable open-topped bottle / can: a floor and a ring of walls (particles pour out of the
-    top when tipped)."""
+    top when tipped). It is grasped low (``grasp_z``) so that the hand leaves the mouth free."""
     floor = 0.006
     xml = _g(rgba, 400.0, type="cylinder", size=(radius, floor / 2.0), pos=(0, 0, floor / 2.0))
     xml += _ring_walls(radius - 0.002, 0.004, height - floor, 14, rgba, z0=floor)
@@ -715,7 +717,7 @@ def vessel(name: str, rgba: Rgba, radius: float = 0.034, height: float = 0.13) -
         movable=True,
         radius=radius + 0.025,
         height=height,
-        grasp_z=0.07,
+        grasp_z=grasp_z,
         grasp_width=2 * radius,
         points={"mouth": (0.0, 0.0, height)},
     )

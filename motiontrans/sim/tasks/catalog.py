@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 from motiontrans.sim import props as P
-from motiontrans.sim.tasks.base import WORK_X, Task, register
+from motiontrans.sim.tasks.base import WORK_X, Task, TaskEmbodiment, register
 from motiontrans.sim.tasks.common import single_prop_arrange, success_when
 from motiontrans.sim.tasks.lid import (
     OPEN_BOX_PANDA_RUBRIC,
@@ -18,6 +18,16 @@ from motiontrans.sim.tasks.lid import (
     open_box_plan,
     open_box_stages,
     open_box_success,
+)
+from motiontrans.sim.tasks.liquid import (
+    LIQUID_RUBRIC,
+    LIQUID_SPECS,
+    PARTICLES,
+    LiquidSpec,
+    liquid_arrange,
+    liquid_plan,
+    liquid_stages,
+    liquid_success,
 )
 from motiontrans.sim.tasks.pick_place import PICK_SPECS, PickPlaceSpec, pick_place_task
 from motiontrans.sim.tasks.pour import POUR_RUBRIC, pour_arrange, pour_plan, pour_stages, pour_success
@@ -374,6 +384,66 @@ register(
         success=open_box_success,
         initial_joints={"white_box_lid": 0.0},
     )
+)
+
+pick_place_task(
+    "bottle_pbucket",
+    "Bottle-PBucket",
+    "drop black bottle to purple bucket.",
+    "robot",
+    PickPlaceSpec(
+        P.black_bottle(),
+        P.bucket("purple_bucket", PURPLE, radius=0.095, height=0.12),
+        "drop",
+        symmetric=True,
+        target_side="left",
+    ),
+    "plate",
+)
+
+
+def _liquid_task(name: str, title: str, prompt: str, embodiment: TaskEmbodiment, spec: LiquidSpec) -> None:
+    LIQUID_SPECS[name] = spec
+    register(
+        Task(
+            name=name,
+            title=title,
+            prompt=prompt,
+            embodiment=embodiment,
+            skill="pour",
+            props=(spec.vessel, spec.target, spec.liquid),
+            rubric=LIQUID_RUBRIC,
+            arrange=liquid_arrange,
+            plan=liquid_plan,
+            stages=liquid_stages,
+            success=liquid_success,
+            roles={"object": spec.vessel.name, "target": spec.target.name},
+            initial_joints={j: 0.0 for j in spec.liquid.joints},
+        )
+    )
+
+
+_liquid_task(
+    "pour_milk_bottle",
+    "Pour Milk Bottle",
+    "pour milk bottle to the yellow pan.",
+    "human",
+    LiquidSpec(
+        P.vessel("milk_bottle", WHITE, radius=0.034),
+        P.liquid("milk", WHITE, PARTICLES),
+        P.pan("yellow_pan", (0.95, 0.8, 0.15, 1.0)),
+    ),
+)
+_liquid_task(
+    "pour_cola",
+    "Pour Cola",
+    "pour cola to the red cup.",
+    "robot",
+    LiquidSpec(
+        P.vessel("cola", (0.7, 0.05, 0.05, 1.0), radius=0.033),
+        P.liquid("cola_liquid", (0.25, 0.12, 0.05, 1.0), PARTICLES),
+        P.bucket("red_cup", RED, radius=0.06, height=0.1),
+    ),
 )
 
 MECHANISM_STUDY_TASKS: tuple[str, ...] = (

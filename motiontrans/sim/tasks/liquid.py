@@ -1,0 +1,184 @@
+"""Pouring liquids: milk into the yellow pan (human) and cola into the red cup (robot).
+
+The liquid is an **approximation**: a dozen rigid spheres (:func:`motiontrans.sim.props.liquid`)
+stacked in an open vessel. Tipping the vessel lets them roll out of its mouth; the rubric counts
+the spheres that end inside the target. In robot worlds physics moves them; the kinematic human
+executor places them where the plan says (in the vessel while it is carried, in the target after
+the pour).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from motiontrans.geometry import FloatArray, invert
+from motiontrans.sim import props as P
+from motiontrans.sim.motion import HandPose, Waypoint, grasp_rotation, pose, travel_time
+from motiontrans.sim.progress import Stage, Trace
+from motiontrans.sim.tasks.base import REACH_DISTANCE, WORK_X, Arrangement, Plan, Style, Task
+from motiontrans.sim.tasks.common import (
+    Slot,
+    lifted_while_held,
+    min_distance,
+    opposite_sides,
+    sample_slots,
+    start_waypoint,
+    tilt,
+)
+from motiontrans.sim.world import Placement
+
+PARTICLES = P.particle_rest()
+POUR_TURN = math.radians(165.0)  # hand turn about its finger axis at the pour (tips the vessel ~120 deg)
+GRASP_PITCH = 0.5
+SHOW_ROTATION = math.radians(30.0)
+
+LIQUID_RUBRIC = (
+    Stage("reach_grasp", 1, "show reach-grasp"),
+    Stage("grasp", 1, "successful grasp"),
+    Stage("show_rotation", 2, "show rotation"),
+    Stage("pour", 2, "successful pouring (a quarter of the liquid in the target)"),
+    Stage("pour_most", 2, "most of the liquid in the target (three quarters)"),
+)
+
+
+@dataclass(frozen=True)
+class LiquidSpec:
+    vessel: P.Prop
+    liquid: P.Prop
+    target: P.Prop
+
+
+LIQUID_SPECS: dict[str, LiquidSpec] = {}
+
+
+def liquid_arrange(task: Task, rng: np.random.Generator) -> Arrangement:
+    spec = LIQUID_SPECS[task.name]
+    obj_y, tgt_y = opposite_sides(rng)
+    slots = sample_slots(
+        rng,
+        [
+            Slot(spec.target.name, spec.target.radius, WORK_X, tgt_y, (-math.pi, math.pi)),
+            Slot(spec.vessel.name, spec.vessel.radius, WORK_X, obj_y, (-math.pi, math.pi)),
+        ],
+        gap=0.08,
+    )
+    # the particles' parent stands where the vessel stands: at rest they fill its bottom
+    return Arrangement({**slots, spec.liquid.name: slots[spec.vessel.name]})
+
+
+def _particle_offsets(place: Placement, world_points: FloatArray) -> FloatArray:
+    """Joint values (slide offsets in the liquid's frame) that put the particles at world points."""
+    local = (invert(place.matrix()) @ np.c_[world_points, np.ones(len(world_points))].T).T[:, :3]
+    return local - PARTICLES
+
+
+def _joints(spec: LiquidSpec, offsets: FloatArray) -> dict[str, float]:
+    names = spec.liquid.joints
+    return {name: float(v) for name, v in zip(names, offsets.ravel(), strict=True)}
+
+
+def liquid_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """Top grasp, lift, carry beside the target, tip the vessel about the world x axis until its mouth
+    points down over the target, hold while it empties, tip back and move off holding it."""
+    spec = LIQUID_SPECS[task.name]
+    vp, tp = arr.placements[spec.vessel.name], arr.placements[spec.target.name]
+    start = start_waypoint(style, rng)
+    # a shallow top grasp, so that turning the hand about its own finger axis (the arm's last
+    # joint) tips the vessel past horizontal
+    R = grasp_rotation(style.yaw_bias + rng.normal(0.0, 0.05), GRASP_PITCH + rng.normal(0.0, 0.03))
+    g = np.array([vp.x, vp.y, spec.vessel.grasp_z])
+    T_vessel0 = vp.matrix()
+    T_grasp_vessel = invert(pose(R, g)) @ T_vessel0
+    mouth_local = np.array([0.0, 0.0, spec.vessel.height - spec.vessel.grasp_z])
+    towards = np.array([tp.x - vp.x, tp.y - vp.y, 0.0])
+    turns = [R @ Rotation.from_euler("x", s * POUR_TURN).as_matrix() for s in (1.0, -1.0)]
+    # of the two turns, the one that swings the mouth towards the target
+    R_pour = max(turns, key=lambda Rp: float((Rp @ (R.T @ mouth_local)) @ towards))
+    mouth_off = R_pour @ (R.T @ mouth_local)  # grasp point -> mouth once tipped (world)
+    # mouth a little inside the target's near half, above the rim
+    back = -towards / max(float(np.linalg.norm(towards)), 1e-9)
+    aim = np.array([tp.x, tp.y, spec.target.rim_z + 0.05]) + 0.25 * spec.target.inner_radius * back
+    over = aim - mouth_off
+    carry = np.array([over[0], over[1], max(over[2], g[2] + 0.1)])
+    lift = g + np.array([0.0, 0.0, 0.1])
+    pre = g + np.array([0.0, 0.0, 0.09])
+    hold = HandPose("grasp", 0.62)
+    wd = spec.vessel.grasp_width
+
+    def inside(T_grasp: FloatArray) -> dict[str, float]:
+        T_vessel = T_grasp @ T_grasp_vessel
+        pts = (T_vessel @ np.c_[PARTICLES, np.ones(len(PARTICLES))].T).T[:, :3]
+        return _joints(spec, _particle_offsets(vp, pts))
+
+    landed_local = P.particle_rest(layers=1, per_side=math.ceil(math.sqrt(len(PARTICLES))), pitch=0.015)
+    landed = landed_local[: len(PARTICLES)] + np.array([tp.x, tp.y, spec.target.support_z - 0.006])
+    landed_j = _joints(spec, _particle_offsets(vp, landed))
+    wps = (
+        Waypoint(
+            pose(R, pre),
+            HandPose("open", 0.8),
+            travel_time(start.T_world_frame[:3, 3], pre, style.speed, 1.2),
+            "approach",
+            width=wd,
+        ),
+        Waypoint(
+            pose(R, g),
+            HandPose("open", 1.0),
+            travel_time(pre, g, style.slow_speed, 0.9),
+            "pregrasp",
+            width=wd,
+        ),
+        Waypoint(pose(R, g), hold, 1.0, "grasp", hold=0.3, event="attach", prop=spec.vessel.name, width=wd),
+        Waypoint(pose(R, lift), hold, 0.9, "lift", width=wd, joints=inside(pose(R, lift))),
+        Waypoint(
+            pose(R, carry),
+            hold,
+            travel_time(lift, carry, style.speed, 1.2),
+            "transport",
+            width=wd,
+            joints=inside(pose(R, carry)),
+        ),
+        Waypoint(pose(R_pour, over), hold, 1.6, "pour", hold=1.0, width=wd, joints=landed_j),
+        Waypoint(pose(R, carry), hold, 1.2, "unpour", width=wd),
+        Waypoint(pose(R, carry + np.array([-0.04, 0.0, 0.04])), hold, 0.8, "retreat", width=wd, hold=0.2),
+    )
+    return Plan(start, wps)
+
+
+def particle_positions(spec: LiquidSpec, arr: Arrangement, trace: Trace) -> FloatArray:
+    """(N ticks, particles, 3) world positions of the liquid's spheres."""
+    offsets = np.stack([trace.joint(j) for j in spec.liquid.joints], axis=1).reshape(len(trace), -1, 3)
+    local = offsets + PARTICLES
+    T = arr.placements[spec.liquid.name].matrix()
+    return local @ T[:3, :3].T + T[:3, 3]
+
+
+def in_target(spec: LiquidSpec, arr: Arrangement, points: FloatArray) -> np.ndarray:
+    tp = arr.placements[spec.target.name]
+    inside = spec.target.inside((tp.x, tp.y, tp.yaw), points[:, :2])
+    return inside & (points[:, 2] <= spec.target.rim_z)
+
+
+def liquid_stages(task: Task, arr: Arrangement, trace: Trace) -> dict[str, bool]:
+    if len(trace) == 0:
+        return {}
+    spec = LIQUID_SPECS[task.name]
+    vp = arr.placements[spec.vessel.name]
+    held = trace.held_mask(spec.vessel.name)
+    share = float(np.mean(in_target(spec, arr, particle_positions(spec, arr, trace)[-1])))
+    return {
+        "reach_grasp": min_distance(trace.grasp(), np.array([vp.x, vp.y, spec.vessel.grasp_z]))
+        <= REACH_DISTANCE,
+        "grasp": lifted_while_held(trace, spec.vessel.name, 0.0, 0.02),
+        "show_rotation": bool(np.any(held & (tilt(trace, spec.vessel.name) >= SHOW_ROTATION))),
+        "pour": share >= 0.25,
+        "pour_most": share >= 0.75,
+    }
+
+
+def liquid_success(task: Task, arr: Arrangement, trace: Trace) -> bool:
+    return liquid_stages(task, arr, trace).get("pour_most", False)
