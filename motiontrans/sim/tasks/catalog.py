@@ -7,6 +7,20 @@ import math
 
 from motiontrans.sim import props as P
 from motiontrans.sim.tasks.base import WORK_X, Task, TaskEmbodiment, register
+from motiontrans.sim.tasks.cloth import (
+    FOLD_RUBRIC,
+    WIPE_RUBRIC,
+    WIPE_SPECS,
+    WipeSpec,
+    fold_arrange,
+    fold_plan,
+    fold_stages,
+    fold_success,
+    wipe_arrange,
+    wipe_plan,
+    wipe_stages,
+    wipe_success,
+)
 from motiontrans.sim.tasks.common import single_prop_arrange, success_when
 from motiontrans.sim.tasks.lid import (
     OPEN_BOX_PANDA_RUBRIC,
@@ -444,6 +458,63 @@ _liquid_task(
         P.liquid("cola_liquid", (0.25, 0.12, 0.05, 1.0), PARTICLES),
         P.bucket("red_cup", RED, radius=0.06, height=0.1),
     ),
+)
+
+BLUE_TOWEL = P.cloth("towel", (0.2, 0.4, 0.85, 1.0))
+TOWEL_JOINTS = {j: 0.0 for j in BLUE_TOWEL.joints}
+
+
+def _wipe_task(name: str, title: str, prompt: str, embodiment: TaskEmbodiment, spec: WipeSpec) -> None:
+    WIPE_SPECS[name] = spec
+    register(
+        Task(
+            name=name,
+            title=title,
+            prompt=prompt,
+            embodiment=embodiment,
+            skill="push",
+            props=(BLUE_TOWEL, spec.target),
+            rubric=WIPE_RUBRIC,
+            arrange=wipe_arrange,
+            plan=wipe_plan,
+            stages=wipe_stages,
+            success=wipe_success,
+            roles={"object": "towel", "target": spec.target.name},
+            initial_joints=TOWEL_JOINTS,
+        )
+    )
+
+
+_wipe_task(
+    "wipe_towel",
+    "Wipe Towel",
+    "wipe blue towel on the table and push it to the bulky bottle.",
+    "human",
+    WipeSpec(P.bulky_bottle("bulky_bottle", (0.3, 0.55, 0.8, 1.0)), 0.16),
+)
+register(
+    Task(
+        name="fold_towel",
+        title="Fold Towel",
+        prompt="fold the blue towel.",
+        embodiment="human",
+        skill="fold",
+        props=(BLUE_TOWEL,),
+        rubric=FOLD_RUBRIC,
+        arrange=fold_arrange,
+        plan=fold_plan,
+        stages=fold_stages,
+        success=fold_success,
+        roles={"object": "towel"},
+        initial_joints=TOWEL_JOINTS,
+    )
+)
+_wipe_task(
+    "towel_rl_bowl",
+    "Towel R/L Bowl",
+    "wipe blue towel on the table and push it left or right to the pink bowl.",
+    "robot",
+    WipeSpec(P.bowl("pink_bowl", PINK), 0.17),
 )
 
 MECHANISM_STUDY_TASKS: tuple[str, ...] = (
