@@ -117,7 +117,7 @@ def test_abandoned_takes_carry_the_event(tmp_path) -> None:
 
 def test_config_is_checked() -> None:
     with pytest.raises(ConfigError, match="unknown task"):
-        SynthConfig(tasks=("fold_towel",))
+        SynthConfig(tasks=("juggle_oranges",))
     with pytest.raises(ConfigError, match="unknown scene"):
         SynthConfig(scene="moon")
     with pytest.raises(ConfigError):

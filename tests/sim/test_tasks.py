@@ -40,12 +40,22 @@ PAPER_PROMPTS = {
     "chilli_plate": ("robot", "put chilli to the white plate."),
     "mango_bowl": ("robot", "put mango to the pink bowl."),
     "cucumber_pbucket": ("robot", "put cucumber to purple bucket."),
+    # the tasks that need a lid, liquids or cloth
+    "wipe_towel": ("human", "wipe blue towel on the table and push it to the bulky bottle."),
+    "open_box_panda_box": ("human", "first open the white cap style box then put toy panda to the box."),
+    "fold_towel": ("human", "fold the blue towel."),
+    "pour_milk_bottle": ("human", "pour milk bottle to the yellow pan."),
+    "open_box": ("robot", "open the white cap style box."),
+    "bottle_pbucket": ("robot", "drop black bottle to purple bucket."),
+    "pour_cola": ("robot", "pour cola to the red cup."),
+    "towel_rl_bowl": ("robot", "wipe blue towel on the table and push it left or right to the pink bowl."),
 }
 ROBOT_SEEDS = 20
 
 
 def test_registry_mirrors_the_paper_tables() -> None:
     assert set(TASKS) == set(PAPER_PROMPTS)
+    assert len(tasks_for("human")) == len(tasks_for("robot")) == 15
     for name, (embodiment, prompt) in PAPER_PROMPTS.items():
         task = TASKS.get(name)
         assert (task.embodiment, task.prompt) == (embodiment, prompt), name

@@ -33,7 +33,7 @@ from motiontrans.sim.world import Placement
 
 PARTICLES = P.particle_rest()
 POUR_TURN = math.radians(165.0)  # hand turn about its finger axis at the pour (tips the vessel ~120 deg)
-GRASP_PITCH = 0.5
+SIDE_YAW = 0.3  # fingers' heading for the side grasp (rad, left of straight ahead)
 SHOW_ROTATION = math.radians(30.0)
 
 LIQUID_RUBRIC = (
@@ -87,9 +87,9 @@ def liquid_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: S
     spec = LIQUID_SPECS[task.name]
     vp, tp = arr.placements[spec.vessel.name], arr.placements[spec.target.name]
     start = start_waypoint(style, rng)
-    # a shallow top grasp, so that turning the hand about its own finger axis (the arm's last
-    # joint) tips the vessel past horizontal
-    R = grasp_rotation(style.yaw_bias + rng.normal(0.0, 0.05), GRASP_PITCH + rng.normal(0.0, 0.03))
+    # a side grasp (palm against the vessel, fingers pointing forward), so that turning the hand
+    # about its own finger axis (the arm's last joint) tips the vessel sideways past horizontal
+    R = grasp_rotation(SIDE_YAW + rng.normal(0.0, 0.04), 0.1 + rng.normal(0.0, 0.02), roll=math.pi / 2)
     g = np.array([vp.x, vp.y, spec.vessel.grasp_z])
     T_vessel0 = vp.matrix()
     T_grasp_vessel = invert(pose(R, g)) @ T_vessel0
@@ -105,7 +105,7 @@ def liquid_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: S
     over = aim - mouth_off
     carry = np.array([over[0], over[1], max(over[2], g[2] + 0.1)])
     lift = g + np.array([0.0, 0.0, 0.1])
-    pre = g + np.array([0.0, 0.0, 0.09])
+    pre = g - 0.08 * R[:, 2] + np.array([0.0, 0.0, 0.03])  # backed off along the palm normal
     hold = HandPose("grasp", 0.62)
     wd = spec.vessel.grasp_width
 
@@ -117,12 +117,20 @@ def liquid_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: S
     landed_local = P.particle_rest(layers=1, per_side=math.ceil(math.sqrt(len(PARTICLES))), pitch=0.015)
     landed = landed_local[: len(PARTICLES)] + np.array([tp.x, tp.y, spec.target.support_z - 0.006])
     landed_j = _joints(spec, _particle_offsets(vp, landed))
+    high = pre + np.array([0.0, 0.0, 0.1])  # come down beside the vessel, not through it
     wps = (
+        Waypoint(
+            pose(R, high),
+            HandPose("open", 0.8),
+            travel_time(start.T_world_frame[:3, 3], high, style.speed, 1.2),
+            "approach",
+            width=wd,
+        ),
         Waypoint(
             pose(R, pre),
             HandPose("open", 0.8),
-            travel_time(start.T_world_frame[:3, 3], pre, style.speed, 1.2),
-            "approach",
+            travel_time(high, pre, style.slow_speed, 0.8),
+            "descend",
             width=wd,
         ),
         Waypoint(
