@@ -631,6 +631,8 @@ def grid_vertices(count: tuple[int, int], spacing: float, z: float) -> np.ndarra
 CLOTH_COUNT = (7, 5)
 CLOTH_SPACING = 0.03
 CLOTH_RADIUS = 0.004
+# Light (a dish towel, 15 g): friction from the pressing hand must drag the whole cloth over the table.
+CLOTH_MASS = 0.015
 
 
 def cloth(
@@ -643,7 +645,7 @@ def cloth(
     nx, ny = count
     xml = (
         f"<flexcomp {attrs(name=name, type='grid', count=(nx, ny, 1), spacing=(spacing, spacing, spacing))} "
-        f"{attrs(pos=(0, 0, CLOTH_RADIUS + 0.001), radius=CLOTH_RADIUS, dim=2, mass=0.04, rgba=rgba)}>"
+        f"{attrs(pos=(0, 0, CLOTH_RADIUS + 0.001), radius=CLOTH_RADIUS, dim=2, mass=CLOTH_MASS, rgba=rgba)}>"
         f'<contact {attrs(condim=3, solref=(0.01, 1.0), friction=PROP_FRICTION)} selfcollide="none"/>'
         f"<edge {attrs(equality=True, damping=0.01)}/>"
         "</flexcomp>"

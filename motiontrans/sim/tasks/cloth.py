@@ -26,6 +26,7 @@ TOWEL = "towel"
 REST = P.cloth_rest()
 HALF_LENGTH = float(REST[:, 0].max())  # along the towel's x (its long side)
 PRESS_HEIGHT = 0.03  # the hand counts as pressing the towel below this height over it
+PRESS_TIP_Z = 0.006  # fingertip target while wiping: 3 mm into the cloth lying on the table
 
 # paper rubric "Wipe Towel"; the robot's "Towel R/L Bowl" gets the same
 WIPE_RUBRIC = (
@@ -88,22 +89,36 @@ def wipe_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Sty
     d = np.array([tp.x - tw.x, tp.y - tw.y, 0.0])
     dist = float(np.linalg.norm(d))
     u = d / dist
-    shift = u * max(dist - spec.reach * 0.6, 0.0)
-    R = grasp_rotation(style.yaw_bias * 0.5, 0.25 + rng.normal(0.0, 0.02))
+    shift = u * max(dist - spec.reach * 0.3, 0.0)
+    # the flat hand's fingertips press into the cloth (tip frame), slightly tilted down
+    R = grasp_rotation(style.yaw_bias * 0.5, 0.5 + rng.normal(0.0, 0.02))
     flat = HandPose("flat", 0.2)
     centre = np.array([tw.x, tw.y, 0.0]) - 0.02 * u
     above = centre + np.array([0.0, 0.0, 0.08])
-    press = centre + np.array([0.0, 0.0, 0.012])
+    press = centre + np.array([0.0, 0.0, PRESS_TIP_Z])
     wps = (
         Waypoint(
-            pose(R, above), flat, travel_time(start.T_world_frame[:3, 3], above, style.speed, 1.3), "approach"
+            pose(R, above),
+            flat,
+            travel_time(start.T_world_frame[:3, 3], above, style.speed, 1.3),
+            "approach",
+            frame="tip",
         ),
         Waypoint(
-            pose(R, press), flat, travel_time(above, press, style.slow_speed, 0.8), "reach_press", hold=0.2
+            pose(R, press),
+            flat,
+            travel_time(above, press, style.slow_speed, 0.8),
+            "reach_press",
+            frame="tip",
+            hold=0.2,
         ),
-        Waypoint(pose(R, press + 0.5 * shift), flat, 1.4, "push0", joints=_slide(tw, 0.5 * shift)),
-        Waypoint(pose(R, press + shift), flat, 1.4, "push1", joints=_slide(tw, shift), hold=0.2),
-        Waypoint(pose(R, press + shift + np.array([-0.04, 0.0, 0.09])), OPEN, 1.0, "retreat", hold=0.3),
+        Waypoint(
+            pose(R, press + 0.5 * shift), flat, 1.4, "push0", frame="tip", joints=_slide(tw, 0.5 * shift)
+        ),
+        Waypoint(pose(R, press + shift), flat, 1.4, "push1", frame="tip", joints=_slide(tw, shift), hold=0.2),
+        Waypoint(
+            pose(R, press + shift + np.array([-0.04, 0.0, 0.09])), OPEN, 1.0, "retreat", frame="tip", hold=0.3
+        ),
     )
     return Plan(start, wps)
 
@@ -115,12 +130,16 @@ def wipe_stages(task: Task, arr: Arrangement, trace: Trace) -> dict[str, bool]:
     tp = arr.placements[spec.target.name]
     v = vertices(arr, trace)
     centre = v.mean(axis=1)
-    g = trace.grasp()
+    g = trace.tip()
     over = np.linalg.norm(g[:, :2] - centre[:, :2], axis=1) <= HALF_LENGTH
     pressing = over & (g[:, 2] <= PRESS_HEIGHT)
     gap = np.linalg.norm(centre[:, :2] - np.array([tp.x, tp.y]), axis=1)
     return {
-        "reach_press": float(np.min(np.linalg.norm(g - centre[0], axis=1))) <= REACH_DISTANCE,
+        "reach_press": min(
+            float(np.min(np.linalg.norm(g - centre[0], axis=1))),
+            float(np.min(np.linalg.norm(trace.grasp() - centre[0], axis=1))),
+        )
+        <= REACH_DISTANCE,
         "press": bool(np.any(pressing)),
         "show_push": float(gap[0] - gap.min()) >= 0.03,
         "push": float(gap[-1]) <= spec.reach,
