@@ -6,9 +6,44 @@ from __future__ import annotations
 import math
 
 from motiontrans.sim import props as P
-from motiontrans.sim.tasks.base import WORK_X, Task, register
+from motiontrans.sim.tasks.base import WORK_X, Task, TaskEmbodiment, register
+from motiontrans.sim.tasks.cloth import (
+    FOLD_RUBRIC,
+    WIPE_RUBRIC,
+    WIPE_SPECS,
+    WipeSpec,
+    fold_arrange,
+    fold_plan,
+    fold_stages,
+    fold_success,
+    wipe_arrange,
+    wipe_plan,
+    wipe_stages,
+    wipe_success,
+)
 from motiontrans.sim.tasks.common import single_prop_arrange, success_when
-from motiontrans.sim.tasks.pick_place import PickPlaceSpec, pick_place_task
+from motiontrans.sim.tasks.lid import (
+    OPEN_BOX_PANDA_RUBRIC,
+    OPEN_BOX_RUBRIC,
+    arrange_box_alone,
+    arrange_box_and_panda,
+    open_box_panda_plan,
+    open_box_panda_stages,
+    open_box_plan,
+    open_box_stages,
+    open_box_success,
+)
+from motiontrans.sim.tasks.liquid import (
+    LIQUID_RUBRIC,
+    LIQUID_SPECS,
+    PARTICLES,
+    LiquidSpec,
+    liquid_arrange,
+    liquid_plan,
+    liquid_stages,
+    liquid_success,
+)
+from motiontrans.sim.tasks.pick_place import PICK_SPECS, PickPlaceSpec, pick_place_task
 from motiontrans.sim.tasks.pour import POUR_RUBRIC, pour_arrange, pour_plan, pour_stages, pour_success
 from motiontrans.sim.tasks.press import (
     DICE_RUBRIC,
@@ -320,6 +355,166 @@ register(
         stages=flip_stages,
         success=flip_success,
     )
+)
+
+# --- the tasks that need lids, liquids and cloth (registered after the rigid ones, so the rigid
+# tasks' registry order, and everything derived from it, is unchanged) --------------------------
+register(
+    Task(
+        name="open_box_panda_box",
+        title="Open Box + Panda-Box",
+        prompt="first open the white cap style box then put toy panda to the box.",
+        embodiment="human",
+        skill="articulate",
+        props=(P.lidded_box("white_box", WHITE), P.toy_panda()),
+        rubric=OPEN_BOX_PANDA_RUBRIC,
+        arrange=arrange_box_and_panda,
+        plan=open_box_panda_plan,
+        stages=open_box_panda_stages,
+        success=success_when(open_box_panda_stages, "put"),
+        roles={"object": "toy_panda", "target": "white_box"},
+        initial_joints={"white_box_lid": 0.0},
+    )
+)
+PICK_SPECS["open_box_panda_box"] = PickPlaceSpec(
+    P.toy_panda(),
+    P.lidded_box("white_box", WHITE),
+    "drop",
+    symmetric=True,
+    object_yaw=(-math.pi / 2 - 0.5, -math.pi / 2 + 0.5),
+)
+register(
+    Task(
+        name="open_box",
+        title="Open Box",
+        prompt="open the white cap style box.",
+        embodiment="robot",
+        skill="articulate",
+        props=(P.lidded_box("white_box", WHITE),),
+        rubric=OPEN_BOX_RUBRIC,
+        arrange=arrange_box_alone,
+        plan=open_box_plan,
+        stages=open_box_stages,
+        success=open_box_success,
+        initial_joints={"white_box_lid": 0.0},
+    )
+)
+
+pick_place_task(
+    "bottle_pbucket",
+    "Bottle-PBucket",
+    "drop black bottle to purple bucket.",
+    "robot",
+    PickPlaceSpec(
+        P.black_bottle(),
+        P.bucket("purple_bucket", PURPLE, radius=0.095, height=0.12),
+        "drop",
+        symmetric=True,
+        target_side="left",
+    ),
+    "plate",
+)
+
+
+def _liquid_task(name: str, title: str, prompt: str, embodiment: TaskEmbodiment, spec: LiquidSpec) -> None:
+    LIQUID_SPECS[name] = spec
+    register(
+        Task(
+            name=name,
+            title=title,
+            prompt=prompt,
+            embodiment=embodiment,
+            skill="pour",
+            props=(spec.vessel, spec.target, spec.liquid),
+            rubric=LIQUID_RUBRIC,
+            arrange=liquid_arrange,
+            plan=liquid_plan,
+            stages=liquid_stages,
+            success=liquid_success,
+            roles={"object": spec.vessel.name, "target": spec.target.name},
+            initial_joints={j: 0.0 for j in spec.liquid.joints},
+        )
+    )
+
+
+_liquid_task(
+    "pour_milk_bottle",
+    "Pour Milk Bottle",
+    "pour milk bottle to the yellow pan.",
+    "human",
+    LiquidSpec(
+        P.vessel("milk_bottle", WHITE, radius=0.034),
+        P.liquid("milk", WHITE, PARTICLES),
+        P.pan("yellow_pan", (0.95, 0.8, 0.15, 1.0)),
+    ),
+)
+_liquid_task(
+    "pour_cola",
+    "Pour Cola",
+    "pour cola to the red cup.",
+    "robot",
+    LiquidSpec(
+        P.vessel("cola", (0.7, 0.05, 0.05, 1.0), radius=0.033),
+        P.liquid("cola_liquid", (0.25, 0.12, 0.05, 1.0), PARTICLES),
+        P.bucket("red_cup", RED, radius=0.06, height=0.1),
+    ),
+)
+
+BLUE_TOWEL = P.cloth("towel", (0.2, 0.4, 0.85, 1.0))
+TOWEL_JOINTS = {j: 0.0 for j in BLUE_TOWEL.joints}
+
+
+def _wipe_task(name: str, title: str, prompt: str, embodiment: TaskEmbodiment, spec: WipeSpec) -> None:
+    WIPE_SPECS[name] = spec
+    register(
+        Task(
+            name=name,
+            title=title,
+            prompt=prompt,
+            embodiment=embodiment,
+            skill="push",
+            props=(BLUE_TOWEL, spec.target),
+            rubric=WIPE_RUBRIC,
+            arrange=wipe_arrange,
+            plan=wipe_plan,
+            stages=wipe_stages,
+            success=wipe_success,
+            roles={"object": "towel", "target": spec.target.name},
+            initial_joints=TOWEL_JOINTS,
+        )
+    )
+
+
+_wipe_task(
+    "wipe_towel",
+    "Wipe Towel",
+    "wipe blue towel on the table and push it to the bulky bottle.",
+    "human",
+    WipeSpec(P.bulky_bottle("bulky_bottle", (0.3, 0.55, 0.8, 1.0)), 0.16),
+)
+register(
+    Task(
+        name="fold_towel",
+        title="Fold Towel",
+        prompt="fold the blue towel.",
+        embodiment="human",
+        skill="fold",
+        props=(BLUE_TOWEL,),
+        rubric=FOLD_RUBRIC,
+        arrange=fold_arrange,
+        plan=fold_plan,
+        stages=fold_stages,
+        success=fold_success,
+        roles={"object": "towel"},
+        initial_joints=TOWEL_JOINTS,
+    )
+)
+_wipe_task(
+    "towel_rl_bowl",
+    "Towel R/L Bowl",
+    "wipe blue towel on the table and push it left or right to the pink bowl.",
+    "robot",
+    WipeSpec(P.bowl("pink_bowl", PINK), 0.17),
 )
 
 MECHANISM_STUDY_TASKS: tuple[str, ...] = (
