@@ -53,7 +53,9 @@ PAPER_PROMPTS = {
 ROBOT_SEEDS = 20
 # Robot tasks whose scripted strategy does not reach 9 in 10 yet: the successes out of 20 measured
 # when they were added (listed in the README). The test holds them to that floor, not to 18.
-BELOW_NINE_IN_TEN = {"bottle_pbucket": 14, "pour_cola": 0, "towel_rl_bowl": 6}
+BELOW_NINE_IN_TEN = {"bottle_pbucket": 14, "towel_rl_bowl": 6}
+# Robot tasks without a working scripted strategy yet (0 of 20; README): nothing to hold them to.
+NO_WORKING_STRATEGY = frozenset({"pour_cola"})
 
 
 def test_registry_mirrors_the_paper_tables() -> None:
@@ -126,7 +128,7 @@ def test_human_scripted_demo_scores_full(worlds, name: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", tasks_for("robot"))
+@pytest.mark.parametrize("name", [n for n in tasks_for("robot") if n not in NO_WORKING_STRATEGY])
 def test_robot_scripted_demo_succeeds_for_nine_in_ten_seeds(worlds, name: str) -> None:
     task = TASKS.get(name)
     world, rig = worlds(name)
