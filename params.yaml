@@ -175,7 +175,8 @@ finetune:                           # few-shot: the trained policy + N robot dem
 
 evaluate:                           # policy rollouts in simulation, on held-out arrangements
   policy: model                     # model | scripted | replay | hold (the stages' --policy overrides it)
-  tasks: [bread_bucket, banana_plate, press_stapler, bread_pad, press_mouse, push_cube]
+  tasks: [bread_bucket, banana_plate, toy_bear_box, press_stapler, close_laptop,   # every synth task:
+          bread_pad, bread_platform, mango_bowl, capybara_ppad, press_mouse, push_cube]  # replay covers every human session
   arrangements: 3                   # per task (paper: 10)
   seed_set: 0                       # disjoint from every data seed by construction
   scene: green_table                # another scene: an unseen background
