@@ -24,10 +24,18 @@ checkpoint's chunking, 1: the next pose).
 - **Watchdog**: when no chunk covers the step a tick needs (the last chunk ran out, the request is
   late or failed), :meth:`ChunkExecutor.target` returns None and the loop holds the last safe
   command; it never extrapolates.
+- **Anchor** (``anchor``, registry :data:`ANCHORS`): what the policy is told the robot's pose is,
+  in its proprio history and so in the pose its chunk-relative actions start from: ``measured``
+  (the paper's robot: the joints' reading) or ``commanded`` (the last command sent). They differ
+  in contact: position servos stop at a surface the command goes into and fingers stop at a
+  grasped object, so relative steps from the measured pose lose the commanded penetration
+  (pressing, pushing) and closure.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,8 +43,26 @@ import numpy as np
 from motiontrans.dataset.poses import pose_from_state, state_from_pose
 from motiontrans.dataset.schema import HAND_SLICE, STATE_DIM
 from motiontrans.deploy.protocol import ActionSpec
-from motiontrans.deploy.robot import RobotCommand
+from motiontrans.deploy.robot import RobotCommand, RobotFrame
 from motiontrans.geometry import FloatArray
+from motiontrans.registry import Registry
+
+
+def _measured(frame: RobotFrame, last: RobotCommand | None) -> RobotFrame:
+    return frame
+
+
+def _commanded(frame: RobotFrame, last: RobotCommand | None) -> RobotFrame:
+    # Before the first command the robot is where it was measured.
+    if last is None:
+        return frame
+    return dataclasses.replace(frame, wrist_pose=last.wrist_pose, hand_joints=last.hand_joints)
+
+
+# (frame observed, last command sent or None) -> the frame the policy's proprio reads.
+ANCHORS: Registry[Callable[[RobotFrame, RobotCommand | None], RobotFrame]] = Registry("anchor")
+ANCHORS.add("measured", _measured)
+ANCHORS.add("commanded", _commanded)
 
 
 @dataclass(frozen=True)
@@ -48,8 +74,10 @@ class ExecutorConfig:
     ensemble_chunks: int = 4
     ensemble_decay: float = 0.1
     latency_compensation: bool = True
+    anchor: str = "measured"  # ANCHORS: measured | commanded
 
     def __post_init__(self) -> None:
+        ANCHORS.get(self.anchor)  # ConfigError naming the known anchors
         ratio = self.control_hz / self.policy_hz
         if self.policy_hz <= 0 or ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
             raise ValueError("control_hz must be a whole multiple of policy_hz")

@@ -26,7 +26,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from motiontrans.deploy.client import Plan, PolicyLink
-from motiontrans.deploy.executor import ChunkExecutor, ExecutorConfig, command_from_state
+from motiontrans.deploy.executor import ANCHORS, ChunkExecutor, ExecutorConfig, command_from_state
 from motiontrans.deploy.robot import Clock, RobotCommand, RobotFrame, RobotInterface
 from motiontrans.deploy.safety import SafetyBox, SafetyConfig
 from motiontrans.errors import MotionTransError
@@ -202,17 +202,20 @@ class ControlLoop:
         *,
         should_stop: Callable[[int, RobotFrame], bool] | None = None,
         sink: TickSink | None = None,
+        policy_seed: int | None = None,
     ) -> EpisodeLog:
         """One episode of at most ``ticks`` control ticks (``should_stop`` may end it earlier);
-        ``sink`` sees every commanded tick (the rollout recorder)."""
+        ``sink`` sees every commanded tick (the rollout recorder). ``seed`` starts the robot's
+        episode (the sim's arrangement) and, unless ``policy_seed`` is given, the policy's noise."""
         cfg = self.config.executor
+        anchor = ANCHORS.get(cfg.anchor)
         dt = 1.0 / cfg.control_hz
         executor = ChunkExecutor(cfg, self.policy.action_spec)
         log = EpisodeLog()
         frames: deque[RobotFrame] = deque(maxlen=max(self.proprio_horizon, self.image_history))
         planner = PLANNERS.get(self.config.planner)(self.policy)
         self.robot.reset(task, seed)
-        self.policy.reset(seed)
+        self.policy.reset(seed if policy_seed is None else policy_seed)
         last_safe: RobotCommand | None = None
         holding = False
         t0 = self.clock.now()
@@ -227,7 +230,7 @@ class ControlLoop:
                 want_image = boundary or bool(sink and sink.wants_images)
                 frame = self.robot.observe(image=want_image)
                 if boundary:
-                    frames.append(frame)
+                    frames.append(anchor(frame, log.commands[-1] if log.commands else None))
                 self._collect(planner.poll(), executor, log, t0)
                 if boundary and executor.plan_due(n) and not planner.busy():
                     request = PlanRequest(

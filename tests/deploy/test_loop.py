@@ -143,3 +143,38 @@ def test_loop_config_maps_from_a_params_section() -> None:
     assert config.safety.workspace_min == (0.1, -0.2, 0.0) and config.safety.max_speed_m_s is None
     with pytest.raises(ConfigError, match="unknown planner 'fast'"):
         from_mapping(LoopConfig, {"planner": "fast"}, "deploy")
+
+
+class _StuckRobot(FakeRobot):
+    """Never moves: every observation is the start pose (a servo pressed against a surface)."""
+
+    def observe(self, *, image: bool = True):  # type: ignore[no-untyped-def]
+        commands, self.commands = self.commands, []
+        try:
+            return super().observe(image=image)
+        finally:
+            self.commands = commands
+
+
+@pytest.mark.parametrize("anchor", ["measured", "commanded"])
+def test_the_anchor_is_what_the_proprio_reads(anchor: str) -> None:
+    clock = ManualClock()
+    policy = FakePolicy(clock)
+    robot = _StuckRobot(clock)
+    config = LoopConfig(executor=ExecutorConfig(anchor=anchor), safety=OPEN)
+    ControlLoop(robot, policy, clock, config).run("place_box", seed=0, ticks=17)
+    xs = _xs(robot)
+    second = policy.observations[1]  # at tick 16: steps 7 and 8, observed at ticks 14 and 16
+    got = [float(p[0, 3]) for p in second.wrist_poses]
+    # measured: where the robot is; commanded: the set-points of the ticks before (13 and 15)
+    assert got == ([START[0], START[0]] if anchor == "measured" else [xs[13], xs[15]])
+    assert xs[13] == 5.5 and xs[15] == 6.5
+    first = policy.observations[0]  # before any command, both read the measured start
+    assert [float(p[0, 3]) for p in first.wrist_poses] == [START[0], START[0]]
+
+
+def test_an_unknown_anchor_is_a_config_error() -> None:
+    from motiontrans.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown anchor 'guessed'"):
+        ExecutorConfig(anchor="guessed")
