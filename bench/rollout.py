@@ -63,9 +63,9 @@ def steps_per_second(
     render at 20 Hz (else only the frames the policy looks at, every re-planning)."""
     import torch
 
-    from motiontrans.evaluate.executor import ExecutionConfig
     from motiontrans.evaluate.policies import PolicySpec, make_policy
     from motiontrans.evaluate.rollout import run_rollout
+    from motiontrans.evaluate.run import EvaluateConfig
     from motiontrans.sim.env import MotionTransEnv
 
     torch.set_num_threads(1)
@@ -74,7 +74,7 @@ def steps_per_second(
     # barely trained and would end every rollout after a few steps, leaving mostly reset cost).
     env = MotionTransEnv(TASK, width=size[0], height=size[1], unreachable_m=1e9)
     try:
-        run_rollout(env, policy, ExecutionConfig(), 0, options={"max_steps": 20})  # warm-up
+        run_rollout(env, policy, EvaluateConfig().loop(), 0, options={"max_steps": 20})  # warm-up
         total = {"render": 0.0, "physics": 0.0, "ik": 0.0, "trace": 0.0, "policy": 0.0}
         done, wall, index = 0, 0.0, 0
         while done < steps:
@@ -82,7 +82,7 @@ def steps_per_second(
             result = run_rollout(
                 env,
                 policy,
-                ExecutionConfig(),
+                EvaluateConfig().loop(),
                 index,
                 options={"max_steps": steps - done},
                 sink=_EveryFrame() if every_frame else None,

@@ -4,8 +4,9 @@ through the :class:`~motiontrans.deploy.executor.ChunkExecutor` and the safety b
 Per control tick ``n``: wait for the tick's time on the injected clock (ticks that went by while
 the loop was blocked are skipped, never replayed), observe, take in any answered plan, send a new
 observation when one is due and no request is in flight, then command the executor's set-point
-(clamped), or hold the last safe command when there is none (the watchdog; reported as a ``hold``
-event when it starts and ``resume`` when it ends).
+for the next tick (clamped; the speed limit counts from the measured start), or hold the last safe
+command when there is none (the watchdog; reported as a ``hold`` event when it starts and
+``resume`` when it ends).
 
 Planners (registry :data:`PLANNERS`): ``sync`` calls the policy inline (simulation on virtual time:
 the world waits for the model, so results do not depend on inference speed); ``thread`` runs the
@@ -243,19 +244,26 @@ class ControlLoop:
                     n = max(n, self._clock_tick(t0))  # a blocking request took time
                     if n >= ticks:
                         break
-                target = executor.target(n)
+                # The set-point of the next tick: a command sent now is reached over this control
+                # period (a position servo, the sim's one physics tick), so the robot is at the
+                # chunk's pose for step k at step k, as in the data (a set-point of this tick would
+                # lag one tick, and re-anchoring on the measured pose would lose it every plan).
+                target = executor.target(n + 1)
                 if target is None:
                     base = last_safe or RobotCommand(frame.wrist_pose, frame.hand_joints)
                     command = RobotCommand(base.wrist_pose, base.hand_joints, hold=True)
                     if not holding:
-                        log.events.append(LoopEvent(n, "hold", {"step": n // executor.r}))
+                        log.events.append(LoopEvent(n, "hold", {"step": (n + 1) // executor.r}))
                     holding = True
                     log.hold_ticks += 1
                 else:
                     if holding:
                         log.events.append(LoopEvent(n, "resume", {}))
                     holding = False
-                    clamped = self.safety.clamp(command_from_state(target), frame.T_base_camera, last_safe)
+                    # Before the first command the measured pose is the reference: the speed
+                    # limit holds from the first tick, and a non-finite first command holds still.
+                    reference = last_safe or RobotCommand(frame.wrist_pose, frame.hand_joints)
+                    clamped = self.safety.clamp(command_from_state(target), frame.T_base_camera, reference)
                     command = clamped.command
                     if clamped.reasons:
                         log.events.append(LoopEvent(n, "clamp", {"reasons": list(clamped.reasons)}))

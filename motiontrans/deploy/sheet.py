@@ -26,8 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from motiontrans.evaluate.metrics import RolloutOutcome, write_metrics
-from motiontrans.io import is_temporary, write_bytes_atomic
+from motiontrans.evaluate.metrics import RolloutOutcome, write_bar_plot, write_metrics
+from motiontrans.io import is_temporary
 from motiontrans.sim.progress import score
 from motiontrans.sim.tasks import TASKS, Task
 
@@ -241,30 +241,6 @@ def check_sheet(sheet: Path | str, recordings: Path | str) -> SheetResult:
     if problems:
         return SheetResult((), tuple(problems))
     return SheetResult(tuple(outcomes), ())
-
-
-def write_bar_plot(path: Path, metrics: dict[str, Any], title: str) -> None:
-    """SR and Score per task (PNG without timestamps: equal results, equal bytes)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    names = list(metrics["tasks"])
-    x = np.arange(len(names))
-    fig, ax = plt.subplots(figsize=(max(4.0, 0.7 * len(names) + 1.5), 3.2), dpi=100)
-    ax.bar(x - 0.2, [metrics["tasks"][n]["sr"] for n in names], 0.4, label="SR")
-    ax.bar(x + 0.2, [metrics["tasks"][n]["score"] for n in names], 0.4, label="Score")
-    ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
-    ax.set_ylim(0, 1.05)
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    plt.close(fig)
-    write_bytes_atomic(path, buf.getvalue())
 
 
 def write_results(out: Path | str, outcomes: Sequence[RolloutOutcome], title: str) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from motiontrans.io import write_json_atomic
+from motiontrans.io import write_bytes_atomic, write_json_atomic
 from motiontrans.sim.progress import ProgressReport
 from motiontrans.sim.tasks import TASKS
 
@@ -77,3 +77,30 @@ def write_metrics(path: Path | str, outcomes: Iterable[RolloutOutcome]) -> dict[
     metrics = summarize(outcomes)
     write_json_atomic(Path(path), metrics)
     return metrics
+
+
+def write_bar_plot(path: Path | str, metrics: Mapping[str, Any], title: str) -> None:
+    """``tasks.png``: SR and Score per task of a metrics.json mapping, as the sim evaluation and the
+    real-robot sheet both write it (a PNG without timestamps: equal results, equal bytes)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    names = list(metrics["tasks"])
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.7 * len(names) + 1.5), 3.2), dpi=100)
+    ax.bar(x - 0.2, [metrics["tasks"][n]["sr"] for n in names], 0.4, label="SR")
+    ax.bar(x + 0.2, [metrics["tasks"][n]["score"] for n in names], 0.4, label="Score")
+    ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    plt.close(fig)
+    write_bytes_atomic(Path(path), buf.getvalue())

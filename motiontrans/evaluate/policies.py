@@ -1,47 +1,51 @@
 """Policies behind one interface, chosen by name from :data:`POLICIES`.
 
-A rollout policy sees what a trained policy sees (:class:`~motiontrans.policy.transforms.Observation`:
-camera frame, wrist poses and hand joints at the policy rate) plus the time since the start, and
-returns a chunk of absolute states (T, 15) in the camera frame at the policy rate. ``reset`` gets
-the episode (the arrangement and the camera); only the calibration policies read more of it than a
-robot could know.
+Every policy reaches the control loop (``motiontrans.deploy.loop``) as a
+:class:`~motiontrans.deploy.client.PolicyLink`: observations in
+(:class:`~motiontrans.policy.transforms.Observation`: camera frame, wrist poses and hand joints at
+the policy rate), chunks of absolute states (T, 15) in the camera frame out.
 
-- ``model``: a checkpoint of the training stage (``Policy.from_checkpoint(...).act``);
+- ``model``: a checkpoint of the training stage, in this process (``LocalPolicy``) or served by
+  ``motiontrans serve-policy`` (``RemotePolicy``), by :data:`TRANSPORTS`;
 - ``scripted``: the scripted robot demonstrator of the arrangement, as chunks (the evaluator's
   calibration: it must succeed);
 - ``hold``: holds the start pose (the do-nothing baseline: it scores 0, failure ``timeout``);
 - ``replay``: one human episode's transformed data as chunk-relative actions
   (:mod:`motiontrans.evaluate.replay`; the spec names the episode).
+
+The calibration policies (scripted, hold, replay) read what a robot could not know (the episode:
+the arrangement, the camera) and the time since the start; :class:`SimPolicyLink` gives them both
+from the :class:`~motiontrans.evaluate.sim_robot.SimRobot` they drive.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from motiontrans.dataset.poses import state_from_pose
+from motiontrans.dataset.poses import pose_from_state, state_from_pose
+from motiontrans.dataset.schema import EMBODIMENTS, HAND_SLICE
+from motiontrans.deploy.client import LocalPolicy, Plan, PolicyLink, RemotePolicy
+from motiontrans.deploy.protocol import ActionSpec, ObservationSpec
 from motiontrans.errors import ConfigError
+from motiontrans.evaluate.sim_robot import SimRobot
 from motiontrans.geometry import FloatArray
-from motiontrans.policy.transforms import Observation
+from motiontrans.policy.transforms import ActionChunk, Observation
 from motiontrans.registry import Registry
 from motiontrans.sim.env import Episode
 
 if TYPE_CHECKING:
     from motiontrans.evaluate.replay import ReplayData, ReplaySource
 
-
-class RolloutPolicy(Protocol):
-    action_horizon: int
-    image_history: int
-    uses_images: bool
-
-    def reset(self, episode: Episode, seed: int) -> None: ...
-
-    def act(self, obs: Observation, t: float) -> FloatArray: ...
+# The calibration policies' view: the paper's T_P = 2 states, one frame, chunks of T_A = 16 whose
+# first action is for the next policy step (the dataset's action_start = 1).
+CALIBRATION_PROPRIO_HORIZON = 2
+CALIBRATION_ACTION_START = 1
 
 
 @dataclass(frozen=True)
@@ -51,17 +55,84 @@ class PolicySpec:
     action_horizon: int = 16  # calibration policies' chunk length (a model has its own)
     policy_hz: int = 10
     source: ReplaySource | None = None  # replay: the human episode
+    transport: str = "local"  # model: TRANSPORTS (local | server)
+    url: str | None = None  # model over transport server: the policy server's ws:// URL
 
 
-PolicyFactory = Callable[[PolicySpec], RolloutPolicy]
-POLICIES: Registry[PolicyFactory] = Registry("policy")
+class EvaluationPolicy(Protocol):
+    """What an evaluation holds for the whole run (a worker's lifetime)."""
+
+    uses_images: bool
+
+    def link(self, robot: SimRobot) -> PolicyLink:
+        """The policy as the loop sees it, for rollouts on ``robot``."""
+        ...
+
+    def close(self) -> None: ...
+
+
+class CalibrationPolicy(Protocol):
+    """A policy that reads the episode and the time (scripted, hold, replay)."""
+
+    action_horizon: int
+
+    def reset(self, episode: Episode, seed: int) -> None: ...
+
+    def act(self, obs: Observation, t: float) -> FloatArray: ...
+
+
+class SimPolicyLink:
+    """A :class:`CalibrationPolicy` behind the ``PolicyLink`` interface, on one simulated robot."""
+
+    def __init__(self, policy: CalibrationPolicy, robot: SimRobot, name: str) -> None:
+        self.policy = policy
+        self.robot = robot
+        task = robot.env.task.name
+        self.metadata: dict[str, Any] = {
+            "policy_id": name,
+            "observation": ObservationSpec(
+                CALIBRATION_PROPRIO_HORIZON, 1, (task,), tuple(EMBODIMENTS)
+            ).to_wire(),
+            "action": ActionSpec(policy.action_horizon, CALIBRATION_ACTION_START).to_wire(),
+        }
+
+    @property
+    def action_spec(self) -> ActionSpec:
+        return ActionSpec.from_wire(self.metadata["action"])
+
+    def reset(self, seed: int) -> None:
+        # The loop resets the robot first: the episode is the one just drawn.
+        assert self.robot.env.episode is not None
+        self.policy.reset(self.robot.env.episode, seed)
+
+    def infer(self, obs: Observation) -> Plan:
+        start = time.perf_counter()
+        states = np.asarray(self.policy.act(obs, self.robot.elapsed_s), dtype=np.float64)
+        chunk = ActionChunk(pose_from_state(states), states[:, HAND_SLICE].copy(), states)
+        return Plan(chunk, {"round_trip_ms": (time.perf_counter() - start) * 1e3})
+
+    def close(self) -> None:
+        pass
+
+
+class _Calibration:
+    """An :class:`EvaluationPolicy` of a calibration policy (a new link per robot; cheap)."""
+
+    uses_images = False
+
+    def __init__(self, spec: PolicySpec, policy: CalibrationPolicy) -> None:
+        self.spec = spec
+        self.policy = policy
+
+    def link(self, robot: SimRobot) -> PolicyLink:
+        return SimPolicyLink(self.policy, robot, self.spec.name)
+
+    def close(self) -> None:
+        pass
 
 
 class ScriptedPolicy:
     """The robot demonstrator's trajectory of this arrangement, sampled at the policy rate."""
-
-    image_history = 1
-    uses_images = False
 
     def __init__(self, spec: PolicySpec) -> None:
         self.action_horizon = spec.action_horizon
@@ -86,9 +157,6 @@ class ScriptedPolicy:
 class HoldPolicy:
     """Commands the current pose: nothing happens (the rubric's zero point)."""
 
-    image_history = 1
-    uses_images = False
-
     def __init__(self, spec: PolicySpec) -> None:
         self.action_horizon = spec.action_horizon
         self._start: FloatArray | None = None
@@ -102,36 +170,9 @@ class HoldPolicy:
         return np.repeat(self._start[None], self.action_horizon, axis=0)
 
 
-class ModelPolicy:
-    """A trained checkpoint; its DDIM noise restarts from a per-rollout seed, so a rollout's
-    result does not depend on which worker ran it or what ran before."""
-
-    uses_images = True
-
-    def __init__(self, spec: PolicySpec) -> None:
-        from motiontrans.policy.policy import Policy
-
-        if spec.checkpoint is None:
-            raise ConfigError("policy model needs a checkpoint folder (--model)")
-        self.policy = Policy.from_checkpoint(spec.checkpoint)
-        chunking = self.policy.metadata["loader"]["chunking"]
-        self.action_horizon = int(chunking["action_horizon"])
-        self.proprio_horizon = int(chunking["proprio_horizon"])
-        self.image_history = int(self.policy.metadata["loader"]["image_history"])
-        self.trained_steps = int(self.policy.metadata.get("training", {}).get("steps", 0))
-
-    def reset(self, episode: Episode, seed: int) -> None:
-        self.policy.generator.manual_seed(seed)
-
-    def act(self, obs: Observation, t: float) -> FloatArray:
-        return self.policy.act(obs).states
-
-
 class ReplayPolicy:
-    """A human episode's transformed motion, executed chunk-relative from the measured pose."""
-
-    image_history = 1
-    uses_images = False
+    """A human episode's transformed motion, executed chunk-relative from the robot's pose as the
+    loop's anchor reports it."""
 
     def __init__(self, spec: PolicySpec, data: ReplayData | None = None) -> None:
         """``data``: the episode already loaded (else it is loaded from ``spec.source``)."""
@@ -153,11 +194,61 @@ class ReplayPolicy:
         return relative_chunk(self.data, np.asarray(obs.wrist_poses[-1]), t, self.action_horizon)
 
 
-POLICIES.add("scripted", ScriptedPolicy)
-POLICIES.add("replay", ReplayPolicy)
-POLICIES.add("hold", HoldPolicy)
+# -- model: in-process or served ------------------------------------------------------------------
+def _local(spec: PolicySpec) -> PolicyLink:
+    if spec.checkpoint is None:
+        raise ConfigError("policy model needs a checkpoint folder (--model)")
+    return LocalPolicy.from_checkpoint(spec.checkpoint)
+
+
+def _server(spec: PolicySpec) -> PolicyLink:
+    if not spec.url:
+        raise ConfigError("policy model over transport server needs the server's URL")
+    # Raw frames (no JPEG): the served policy sees what the in-process one sees, bit for bit.
+    return RemotePolicy(spec.url)
+
+
+TRANSPORTS: Registry[Callable[[PolicySpec], PolicyLink]] = Registry("transport")
+TRANSPORTS.add("local", _local)
+TRANSPORTS.add("server", _server)
+
+
+class ModelPolicy:
+    """A trained checkpoint through the deployment client. Its DDIM noise restarts from a
+    per-rollout seed (``reset``), so a rollout's result does not depend on which worker ran it,
+    what ran before, or whether the model is served."""
+
+    uses_images = True
+
+    def __init__(self, spec: PolicySpec) -> None:
+        self.policy = TRANSPORTS.get(spec.transport)(spec)
+        obs = ObservationSpec.from_wire(self.policy.metadata["observation"])
+        self.action_horizon = self.policy.action_spec.horizon
+        self.proprio_horizon = obs.proprio_horizon
+        self.image_history = obs.image_history
+
+    def link(self, robot: SimRobot) -> PolicyLink:
+        return self.policy
+
+    def close(self) -> None:
+        self.policy.close()
+
+
+def _calibration(cls: Callable[[PolicySpec], CalibrationPolicy]) -> Callable[[PolicySpec], EvaluationPolicy]:
+    return lambda spec: _Calibration(spec, cls(spec))
+
+
+POLICIES: Registry[Callable[[PolicySpec], EvaluationPolicy]] = Registry("policy")
+POLICIES.add("scripted", _calibration(ScriptedPolicy))
+POLICIES.add("replay", _calibration(ReplayPolicy))
+POLICIES.add("hold", _calibration(HoldPolicy))
 POLICIES.add("model", ModelPolicy)
 
 
-def make_policy(spec: PolicySpec) -> RolloutPolicy:
+def make_policy(spec: PolicySpec) -> EvaluationPolicy:
     return POLICIES.get(spec.name)(spec)
+
+
+def replay_policy(spec: PolicySpec, data: ReplayData) -> EvaluationPolicy:
+    """The replay of one already loaded (and trimmed) human episode."""
+    return _Calibration(spec, ReplayPolicy(spec, data))

@@ -15,10 +15,17 @@ Outputs (``out_dir``):
 Rollouts are independent (a worker builds one world per task and reuses it), so the result of a
 rollout does not depend on which worker ran it: arrangements come from the evaluation seed set and
 the index, the policy's noise from (policy seed, task, index).
+
+Every rollout runs the deployment's control loop (``motiontrans.deploy``: executor, safety box,
+watchdog) on the simulated robot. A model is asked in this process (``transport: local``) or
+through a policy server (``transport: server``: ``server_url``, or, when that is null, a
+``motiontrans serve-policy`` child process on an OS-chosen loopback port for the run); both give
+the same rollouts for the same seeds (torch on one thread in each).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import multiprocessing
@@ -32,12 +39,23 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pyarrow as pa
 
+from motiontrans.deploy.executor import ExecutorConfig
+from motiontrans.deploy.loop import LoopConfig
+from motiontrans.deploy.safety import SafetyConfig
+from motiontrans.deploy.serve_process import PolicyServerProcess
 from motiontrans.errors import ConfigError
-from motiontrans.evaluate.executor import ExecutionConfig
-from motiontrans.evaluate.metrics import RolloutOutcome, write_metrics
-from motiontrans.evaluate.policies import POLICIES, PolicySpec, ReplayPolicy, RolloutPolicy, make_policy
+from motiontrans.evaluate.metrics import RolloutOutcome, write_bar_plot, write_metrics
+from motiontrans.evaluate.policies import (
+    POLICIES,
+    TRANSPORTS,
+    EvaluationPolicy,
+    PolicySpec,
+    make_policy,
+    replay_policy,
+)
 from motiontrans.evaluate.recording import FrameSampler, RolloutRecorder, Sinks, rollout_session_id
 from motiontrans.evaluate.rollout import RolloutResult, run_rollout
+from motiontrans.evaluate.sim_robot import SimRobot
 from motiontrans.io import write_bytes_atomic
 
 if TYPE_CHECKING:
@@ -72,6 +90,8 @@ class EvaluateConfig:
     workers: int = 2  # rollout processes (1: in this process)
     record: bool = True  # write each rollout as a recording
     policy_seed: int = 0
+    transport: str = "local"  # model: TRANSPORTS: local (in this process) | server (policy server)
+    server_url: str | None = None  # transport server: ws://HOST:PORT; None: serve the model for the run
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -94,16 +114,22 @@ class EvaluateConfig:
         for ok, message in checks:
             if not ok:
                 raise ConfigError(f"evaluate: {message}")
-        ExecutionConfig(execute_steps=self.execute_steps, anchor=self.anchor)  # validates
+        if self.transport not in TRANSPORTS:
+            raise ConfigError(
+                f"evaluate.transport: unknown transport {self.transport!r} (known: {', '.join(TRANSPORTS)})"
+            )
+        try:
+            self.loop()
+        except ValueError as exc:
+            raise ConfigError(f"evaluate: {exc}") from None
 
-    def execution(self, action_horizon: int = 16, proprio_horizon: int = 2) -> ExecutionConfig:
-        return ExecutionConfig(
-            action_horizon=action_horizon,
-            execute_steps=min(self.execute_steps, action_horizon),
-            proprio_horizon=proprio_horizon,
-            ensemble=self.ensemble,
-            anchor=self.anchor,
+    def loop(self) -> LoopConfig:
+        """The deployment's control loop as the evaluation runs it: the paper's schedule (10 Hz
+        model, 20 Hz control, T_A = 16, execute 8), inline planning, the default safety box."""
+        executor = ExecutorConfig(
+            execute_steps=self.execute_steps, ensemble=self.ensemble, anchor=self.anchor
         )
+        return LoopConfig(executor=executor, safety=SafetyConfig(), planner="sync")
 
 
 @dataclass(frozen=True)
@@ -142,15 +168,16 @@ def policy_seed(config: EvaluateConfig, job: Job) -> int:
 
 
 class _Worker:
-    """One process's state: the policy and one environment per task."""
+    """One process's state: the policy and one simulated robot per task."""
 
     def __init__(self, config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
         self.config = config
         self.spec = spec
         self.out_dir = out_dir
         # replay builds one policy per episode (in run); every other policy is built once
-        self.policy: RolloutPolicy | None = make_policy(spec) if spec.name != "replay" else None
+        self.policy: EvaluationPolicy | None = make_policy(spec) if spec.name != "replay" else None
         self.envs: dict[tuple[str, str], Any] = {}
+        self.robots: dict[tuple[str, str], SimRobot] = {}
         self.limits: dict[str, int] = {}
 
     def env(self, task: str, scene: str, uses_images: bool) -> Any:
@@ -169,6 +196,7 @@ class _Worker:
                 render_images=uses_images or c.record,
             )
             self.envs[(task, scene)] = env
+            self.robots[(task, scene)] = SimRobot(env)
             if task in self.limits:
                 pass
             elif c.time_limit_s is not None:
@@ -189,7 +217,7 @@ class _Worker:
             scene = job.source.scene or c.scene
             env = self.env(job.task, scene, False)
             data, dropped = trim_to_reachable_start(load_replay(job.source), env.reachable)
-            policy = ReplayPolicy(dataclasses.replace(self.spec, source=job.source), data)
+            policy = replay_policy(dataclasses.replace(self.spec, source=job.source), data)
             options = replay_options(data, c.time_limit_factor)
             label = f"{job.session_id} (from frame {dropped})" if dropped else job.session_id
         assert policy is not None
@@ -206,18 +234,17 @@ class _Worker:
                 self.out_dir / ROLLOUTS_DIR / f"{name}.mcap", policy=c.policy, seed_set=c.seed_set
             )
             sinks.append(recorder)
-        horizon = policy.action_horizon
-        proprio = int(getattr(policy, "proprio_horizon", 2))
         try:
             result = run_rollout(
                 env,
                 policy,
-                c.execution(horizon, proprio),
+                c.loop(),
                 job.index,
                 policy_seed=policy_seed(c, job),
                 options=options,
                 sink=Sinks(sinks),
                 label=label,
+                robot=self.robots[(job.task, scene)],
             )
         except BaseException:
             if recorder is not None:
@@ -226,6 +253,8 @@ class _Worker:
         return JobResult(job, result, sampler.picked)
 
     def close(self) -> None:
+        if self.policy is not None:
+            self.policy.close()
         for env in self.envs.values():
             env.close()
 
@@ -233,11 +262,25 @@ class _Worker:
 _WORKER: _Worker | None = None
 
 
+@contextlib.contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """torch on one thread while inside: one core per worker (the pool is the parallelism), and
+    the numbers a policy server on one thread (``serve-policy --threads 1``) gives, bit for bit."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def _init(config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
     global _WORKER
     import torch
 
-    torch.set_num_threads(1)  # one core per worker: the pool is the parallelism
+    torch.set_num_threads(1)  # as one_torch_thread, for the worker process's lifetime
     _WORKER = _Worker(config, spec, out_dir)
 
 
@@ -268,11 +311,12 @@ def run_jobs(
 ) -> Iterator[JobResult]:
     """Every rollout, in (task, index) order whatever the worker count."""
     if config.workers == 1 or len(todo) == 1:
-        worker = _Worker(config, spec, out_dir)
-        try:
-            yield from (worker.run(job) for job in todo)
-        finally:
-            worker.close()
+        with one_torch_thread():
+            worker = _Worker(config, spec, out_dir)
+            try:
+                yield from (worker.run(job) for job in todo)
+            finally:
+                worker.close()
         return
     # spawn: MuJoCo's GL context and torch's threads do not survive a fork
     context = multiprocessing.get_context("spawn")
@@ -389,33 +433,6 @@ def table_markdown(metrics: dict[str, Any], header: str, replayable: dict[str, A
     return "\n".join(lines) + "\n"
 
 
-def write_bar_plot(path: Path, metrics: dict[str, Any], title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = list(metrics["tasks"])
-    sr = [metrics["tasks"][n]["sr"] for n in names]
-    sc = [metrics["tasks"][n]["score"] for n in names]
-    x = np.arange(len(names))
-    fig, ax = plt.subplots(figsize=(max(4.0, 0.7 * len(names) + 1.5), 3.2), dpi=100)
-    ax.bar(x - 0.2, sr, 0.4, label="SR")
-    ax.bar(x + 0.2, sc, 0.4, label="Score")
-    ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
-    ax.set_ylim(0, 1.05)
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    import io
-
-    buf = io.BytesIO()
-    # no timestamps in the PNG: equal results give equal bytes
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    plt.close(fig)
-    write_bytes_atomic(path, buf.getvalue())
-
-
 def write_contact_sheet(path: Path, results: Sequence[JobResult]) -> None:
     """One row per rollout: its first, middle and last frame, labelled with the outcome."""
     import cv2
@@ -462,7 +479,12 @@ def evaluate(
     run's metrics.json, whose SR per human task becomes the table's "replayable" column."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    spec = PolicySpec(config.policy, Path(checkpoint) if checkpoint is not None else None)
+    spec = PolicySpec(
+        config.policy,
+        Path(checkpoint) if checkpoint is not None else None,
+        transport=config.transport,
+        url=config.server_url,
+    )
     header = f"Evaluation of policy `{config.policy}`"
     if config.policy == "model":
         from motiontrans.policy.checkpoint import read_metadata
@@ -490,7 +512,12 @@ def evaluate(
     todo = jobs(config, replay)
     if not todo:
         raise ConfigError(f"evaluate: nothing to roll out for tasks {', '.join(config.tasks)}")
-    results = list(run_jobs(config, spec, out, todo))
+    with contextlib.ExitStack() as stack:
+        if config.policy == "model" and config.transport == "server" and not config.server_url:
+            assert spec.checkpoint is not None
+            server = stack.enter_context(PolicyServerProcess(spec.checkpoint))
+            spec = dataclasses.replace(spec, url=server.url)
+        results = list(run_jobs(config, spec, out, todo))
     outcomes: list[RolloutOutcome] = [r.result.outcome for r in results]
     metrics = write_metrics(out / "metrics.json", outcomes)
     write_parquet_atomic(out / "rollouts.parquet", rollout_rows(config, results))

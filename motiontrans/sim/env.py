@@ -326,6 +326,10 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """The measured hand base in the camera frame + measured hand joints, as a 15-vector."""
         return state_from_pose(self._wrist_pose(), self.ticks[-1].hand_q)
 
+    def wrist_pose(self) -> FloatArray:
+        """The measured hand base in the camera frame (4, 4)."""
+        return self._wrist_pose()
+
     def _wrist_pose(self) -> FloatArray:
         assert self.episode is not None
         return self.episode.T_camera_world @ self.rig.hand_base_pose()

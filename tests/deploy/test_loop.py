@@ -39,10 +39,11 @@ def test_plans_every_8_steps_and_ensembles_the_overlap() -> None:
     assert [e.tick for e in log.of_kind("plan")] == [0, 16, 32]
     assert log.ticks == list(range(40)) and clock.now() == pytest.approx(39 / 20)
     xs = _xs(robot)
-    # chunk 0: x = i at step i + 1; the observed start is the origin of the first interpolation
-    assert xs[:4] == [START[0], (START[0] + 0.0) / 2, 0.0, 0.5]
-    assert xs[16] == 7.0  # step 8: only chunk 0
-    assert xs[18] == pytest.approx((8.0 + W * 100.0) / (1 + W), abs=1e-12)  # step 9: chunks 0 and 1
+    # chunk 0: x = i at step i + 1; the observed start is the origin of the first interpolation;
+    # tick n sends the set-point of tick n + 1 (the robot reaches it over the tick)
+    assert xs[:4] == [(START[0] + 0.0) / 2, 0.0, 0.5, 1.0]
+    assert xs[15] == 7.0  # step 8: only chunk 0
+    assert xs[17] == pytest.approx((8.0 + W * 100.0) / (1 + W), abs=1e-12)  # step 9: chunks 0 and 1
     assert log.hold_ticks == 0
     # proprio history at policy steps: the first observation repeats the start; the second holds
     # steps 7 and 8, observed at ticks 14 and 16 (the perfect-tracking robot reports the set-point
@@ -61,7 +62,7 @@ def test_latency_skips_ticks_and_drops_past_actions() -> None:
     plan = log.of_kind("plan")[0]
     assert (plan.tick, plan.detail["obs_step"], plan.detail["dropped"]) == (5, 0, 1)
     assert log.ticks[:3] == [5, 6, 7]  # ticks 1-4 went by during the blocking request
-    assert _xs(robot)[:3] == [1.5, 2.0, 2.5]  # tick 5 = step 2.5: between actions 1 and 2
+    assert _xs(robot)[:3] == [2.0, 2.5, 3.0]  # tick 5 sends step 3's set-point: action 2
 
 
 def test_without_compensation_the_late_chunk_runs_late() -> None:
@@ -70,8 +71,8 @@ def test_without_compensation_the_late_chunk_runs_late() -> None:
     loop, robot = _loop(policy, clock, latency_compensation=False)
     log = loop.run("place_box", seed=0, ticks=12)
     assert log.of_kind("plan")[0].detail["dropped"] == 0
-    assert robot.commands[0].hold  # tick 5: step 2 has no target yet (the chunk starts at step 3)
-    assert _xs(robot)[1:3] == [0.0, 0.5]  # action 0 (meant for step 1) at step 3
+    assert not robot.commands[0].hold  # tick 5 sends step 3's set-point: the chunk's first
+    assert _xs(robot)[:3] == [0.0, 0.5, 1.0]  # action 0 (meant for step 1) at step 3
 
 
 def test_watchdog_holds_the_last_safe_command_when_the_policy_fails() -> None:
@@ -83,11 +84,12 @@ def test_watchdog_holds_the_last_safe_command_when_the_policy_fails() -> None:
     assert [e.tick for e in errors[:3]] == [16, 18, 20]  # asked again at every step boundary
     assert "the model fell over" in errors[0].detail["error"]
     holds = log.of_kind("hold")
-    assert [e.tick for e in holds] == [33] and holds[0].detail == {"step": 16}
-    assert log.hold_ticks == 40 - 33
-    last_safe = robot.commands[32]
+    # tick 32 would send the set-point halfway to step 17, which no chunk covers
+    assert [e.tick for e in holds] == [32] and holds[0].detail == {"step": 16}
+    assert log.hold_ticks == 40 - 32
+    last_safe = robot.commands[31]
     assert float(last_safe.wrist_pose[0, 3]) == 15.0 and not last_safe.hold
-    for held in robot.commands[33:]:
+    for held in robot.commands[32:]:
         assert held.hold and np.array_equal(held.wrist_pose, last_safe.wrist_pose)
 
 
@@ -168,7 +170,7 @@ def test_the_anchor_is_what_the_proprio_reads(anchor: str) -> None:
     got = [float(p[0, 3]) for p in second.wrist_poses]
     # measured: where the robot is; commanded: the set-points of the ticks before (13 and 15)
     assert got == ([START[0], START[0]] if anchor == "measured" else [xs[13], xs[15]])
-    assert xs[13] == 5.5 and xs[15] == 6.5
+    assert xs[13] == 6.0 and xs[15] == 7.0
     first = policy.observations[0]  # before any command, both read the measured start
     assert [float(p[0, 3]) for p in first.wrist_poses] == [START[0], START[0]]
 

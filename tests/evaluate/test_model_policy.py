@@ -6,9 +6,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset
-from motiontrans.evaluate.executor import ExecutionConfig
 from motiontrans.evaluate.policies import PolicySpec, make_policy
 from motiontrans.evaluate.rollout import run_rollout
+from motiontrans.evaluate.run import EvaluateConfig
 from motiontrans.sim.env import FAILURE_TIMEOUT, FAILURE_UNREACHABLE, MotionTransEnv
 from tests.dataset.conftest import SMALL
 from tests.policy.conftest import TINY
@@ -25,7 +25,7 @@ def test_a_checkpoint_rolls_out_reproducibly(tmp_path: Path, make_shards: Callab
     env = MotionTransEnv(TASK, width=48, height=27)
     try:
         runs = [
-            run_rollout(env, policy, ExecutionConfig(), 0, policy_seed=7, options={"max_steps": 20})
+            run_rollout(env, policy, EvaluateConfig().loop(), 0, policy_seed=7, options={"max_steps": 20})
             for _ in range(2)
         ]
     finally:

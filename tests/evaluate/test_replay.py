@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from motiontrans.dataset.poses import pose_from_state
-from motiontrans.evaluate.executor import ExecutionConfig
-from motiontrans.evaluate.policies import PolicySpec, ReplayPolicy
+from motiontrans.evaluate.policies import PolicySpec, replay_policy
 from motiontrans.evaluate.replay import ReplayData, relative_chunk, replay_options
 from motiontrans.evaluate.rollout import run_rollout
+from motiontrans.evaluate.run import EvaluateConfig
 from motiontrans.geometry import FloatArray
 from motiontrans.sim.env import MotionTransEnv
 from motiontrans.sim.tasks import Arrangement
@@ -61,8 +61,8 @@ def test_replaying_the_scripted_motion_succeeds(task: str, anchor: str) -> None:
         )
         options = replay_options(data, 2.0)
         np.testing.assert_allclose(options["start"][0], episode.start_wrist, atol=1e-12)
-        policy = ReplayPolicy(PolicySpec("replay"), data)
-        result = run_rollout(env, policy, ExecutionConfig(anchor=anchor), 0, options=options)
+        policy = replay_policy(PolicySpec("replay"), data)
+        result = run_rollout(env, policy, EvaluateConfig(anchor=anchor).loop(), 0, options=options)
     finally:
         env.close()
     assert result.outcome.success and result.outcome.score == pytest.approx(1.0)

@@ -7,7 +7,6 @@ import json
 import polars as pl
 import pytest
 
-from motiontrans.evaluate.executor import ExecutionConfig
 from motiontrans.evaluate.policies import PolicySpec, make_policy
 from motiontrans.evaluate.recording import RolloutRecorder
 from motiontrans.evaluate.rollout import run_rollout
@@ -29,7 +28,7 @@ def env():
 def test_scripted_rollout_succeeds_with_full_score(env, tmp_path) -> None:
     path = tmp_path / "r.mcap"
     recorder = RolloutRecorder(path, policy="scripted", seed_set=0)
-    result = run_rollout(env, make_policy(PolicySpec("scripted")), ExecutionConfig(), 0, sink=recorder)
+    result = run_rollout(env, make_policy(PolicySpec("scripted")), EvaluateConfig().loop(), 0, sink=recorder)
     assert result.outcome.success and result.outcome.score == 1.0 and result.outcome.failure == ""
     assert result.plans == -(-result.steps // 16)  # one plan every 8 policy steps = 16 ticks
     checked = validate_file(path)
@@ -38,7 +37,7 @@ def test_scripted_rollout_succeeds_with_full_score(env, tmp_path) -> None:
 
 def test_do_nothing_scores_zero_with_reason_timeout(env) -> None:
     result = run_rollout(
-        env, make_policy(PolicySpec("hold")), ExecutionConfig(), 1, options={"max_steps": 40}
+        env, make_policy(PolicySpec("hold")), EvaluateConfig().loop(), 1, options={"max_steps": 40}
     )
     assert not result.outcome.success and result.outcome.score == 0.0
     assert result.outcome.failure == FAILURE_TIMEOUT and result.steps == 40
