@@ -190,6 +190,8 @@ evaluate:                           # policy rollouts in simulation, on held-out
   workers: 2                        # rollout processes
   record: true                      # each rollout as a format-v1 robot recording
   policy_seed: 0
+  transport: local                  # model: local (in this process) | server (through a policy server)
+  server_url: null                  # transport server: ws://HOST:PORT; null: serve-policy on a free loopback port for the run
 
 export_lerobot:                     # the shards as a LeRobotDataset v3.0 folder (exports/dvc.yaml, not in plain dvc repro)
   images: jpeg                      # jpeg (the JPEG bytes as they are) | video (AV1 mp4 through PyAV)
