@@ -3,9 +3,9 @@
 recordings and a contact sheet; see :mod:`motiontrans.evaluate.run`).
 
 Params: ``evaluate`` (EvaluateConfig: policy, tasks, arrangements, seed set, scene, ensembling,
-time limit, workers). ``--policy`` overrides the section's policy, so the calibration runs
-(``--policy scripted``; ``--policy replay`` with the prepared, raw and calibration folders) read the
-same section.
+time limit, workers, transport: the model in this process or through a policy server).
+``--policy`` overrides the section's policy, so the calibration runs (``--policy scripted``;
+``--policy replay`` with the prepared, raw and calibration folders) read the same section.
 """
 
 from __future__ import annotations

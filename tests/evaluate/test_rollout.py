@@ -31,6 +31,11 @@ def test_scripted_rollout_succeeds_with_full_score(env, tmp_path) -> None:
     result = run_rollout(env, make_policy(PolicySpec("scripted")), EvaluateConfig().loop(), 0, sink=recorder)
     assert result.outcome.success and result.outcome.score == 1.0 and result.outcome.failure == ""
     assert result.plans == -(-result.steps // 16)  # one plan every 8 policy steps = 16 ticks
+    # through the deployment's loop: the safety box never moved the demonstrator's wrist, the
+    # watchdog never held
+    assert result.log is not None and result.log.hold_ticks == 0
+    reasons = {r for e in result.log.of_kind("clamp") for r in e.detail["reasons"]}
+    assert not reasons & {"workspace", "speed", "non-finite"}
     checked = validate_file(path)
     assert checked.ok, checked.one_line()
 
