@@ -4,8 +4,9 @@ through the :class:`~motiontrans.deploy.executor.ChunkExecutor` and the safety b
 Per control tick ``n``: wait for the tick's time on the injected clock (ticks that went by while
 the loop was blocked are skipped, never replayed), observe, take in any answered plan, send a new
 observation when one is due and no request is in flight, then command the executor's set-point
-(clamped), or hold the last safe command when there is none (the watchdog; reported as a ``hold``
-event when it starts and ``resume`` when it ends).
+for the next tick (clamped; the speed limit counts from the measured start), or hold the last safe
+command when there is none (the watchdog; reported as a ``hold`` event when it starts and
+``resume`` when it ends).
 
 Planners (registry :data:`PLANNERS`): ``sync`` calls the policy inline (simulation on virtual time:
 the world waits for the model, so results do not depend on inference speed); ``thread`` runs the
@@ -26,7 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from motiontrans.deploy.client import Plan, PolicyLink
-from motiontrans.deploy.executor import ChunkExecutor, ExecutorConfig, command_from_state
+from motiontrans.deploy.executor import ANCHORS, ChunkExecutor, ExecutorConfig, command_from_state
 from motiontrans.deploy.robot import Clock, RobotCommand, RobotFrame, RobotInterface
 from motiontrans.deploy.safety import SafetyBox, SafetyConfig
 from motiontrans.errors import MotionTransError
@@ -202,17 +203,20 @@ class ControlLoop:
         *,
         should_stop: Callable[[int, RobotFrame], bool] | None = None,
         sink: TickSink | None = None,
+        policy_seed: int | None = None,
     ) -> EpisodeLog:
         """One episode of at most ``ticks`` control ticks (``should_stop`` may end it earlier);
-        ``sink`` sees every commanded tick (the rollout recorder)."""
+        ``sink`` sees every commanded tick (the rollout recorder). ``seed`` starts the robot's
+        episode (the sim's arrangement) and, unless ``policy_seed`` is given, the policy's noise."""
         cfg = self.config.executor
+        anchor = ANCHORS.get(cfg.anchor)
         dt = 1.0 / cfg.control_hz
         executor = ChunkExecutor(cfg, self.policy.action_spec)
         log = EpisodeLog()
         frames: deque[RobotFrame] = deque(maxlen=max(self.proprio_horizon, self.image_history))
         planner = PLANNERS.get(self.config.planner)(self.policy)
         self.robot.reset(task, seed)
-        self.policy.reset(seed)
+        self.policy.reset(seed if policy_seed is None else policy_seed)
         last_safe: RobotCommand | None = None
         holding = False
         t0 = self.clock.now()
@@ -227,7 +231,7 @@ class ControlLoop:
                 want_image = boundary or bool(sink and sink.wants_images)
                 frame = self.robot.observe(image=want_image)
                 if boundary:
-                    frames.append(frame)
+                    frames.append(anchor(frame, log.commands[-1] if log.commands else None))
                 self._collect(planner.poll(), executor, log, t0)
                 if boundary and executor.plan_due(n) and not planner.busy():
                     request = PlanRequest(
@@ -240,19 +244,26 @@ class ControlLoop:
                     n = max(n, self._clock_tick(t0))  # a blocking request took time
                     if n >= ticks:
                         break
-                target = executor.target(n)
+                # The set-point of the next tick: a command sent now is reached over this control
+                # period (a position servo, the sim's one physics tick), so the robot is at the
+                # chunk's pose for step k at step k, as in the data (a set-point of this tick would
+                # lag one tick, and re-anchoring on the measured pose would lose it every plan).
+                target = executor.target(n + 1)
                 if target is None:
                     base = last_safe or RobotCommand(frame.wrist_pose, frame.hand_joints)
                     command = RobotCommand(base.wrist_pose, base.hand_joints, hold=True)
                     if not holding:
-                        log.events.append(LoopEvent(n, "hold", {"step": n // executor.r}))
+                        log.events.append(LoopEvent(n, "hold", {"step": (n + 1) // executor.r}))
                     holding = True
                     log.hold_ticks += 1
                 else:
                     if holding:
                         log.events.append(LoopEvent(n, "resume", {}))
                     holding = False
-                    clamped = self.safety.clamp(command_from_state(target), frame.T_base_camera, last_safe)
+                    # Before the first command the measured pose is the reference: the speed
+                    # limit holds from the first tick, and a non-finite first command holds still.
+                    reference = last_safe or RobotCommand(frame.wrist_pose, frame.hand_joints)
+                    clamped = self.safety.clamp(command_from_state(target), frame.T_base_camera, reference)
                     command = clamped.command
                     if clamped.reasons:
                         log.events.append(LoopEvent(n, "clamp", {"reasons": list(clamped.reasons)}))

@@ -7,7 +7,6 @@ import json
 import polars as pl
 import pytest
 
-from motiontrans.evaluate.executor import ExecutionConfig
 from motiontrans.evaluate.policies import PolicySpec, make_policy
 from motiontrans.evaluate.recording import RolloutRecorder
 from motiontrans.evaluate.rollout import run_rollout
@@ -29,16 +28,21 @@ def env():
 def test_scripted_rollout_succeeds_with_full_score(env, tmp_path) -> None:
     path = tmp_path / "r.mcap"
     recorder = RolloutRecorder(path, policy="scripted", seed_set=0)
-    result = run_rollout(env, make_policy(PolicySpec("scripted")), ExecutionConfig(), 0, sink=recorder)
+    result = run_rollout(env, make_policy(PolicySpec("scripted")), EvaluateConfig().loop(), 0, sink=recorder)
     assert result.outcome.success and result.outcome.score == 1.0 and result.outcome.failure == ""
     assert result.plans == -(-result.steps // 16)  # one plan every 8 policy steps = 16 ticks
+    # through the deployment's loop: the safety box never moved the demonstrator's wrist, the
+    # watchdog never held
+    assert result.log is not None and result.log.hold_ticks == 0
+    reasons = {r for e in result.log.of_kind("clamp") for r in e.detail["reasons"]}
+    assert not reasons & {"workspace", "speed", "non-finite"}
     checked = validate_file(path)
     assert checked.ok, checked.one_line()
 
 
 def test_do_nothing_scores_zero_with_reason_timeout(env) -> None:
     result = run_rollout(
-        env, make_policy(PolicySpec("hold")), ExecutionConfig(), 1, options={"max_steps": 40}
+        env, make_policy(PolicySpec("hold")), EvaluateConfig().loop(), 1, options={"max_steps": 40}
     )
     assert not result.outcome.success and result.outcome.score == 0.0
     assert result.outcome.failure == FAILURE_TIMEOUT and result.steps == 40
