@@ -383,6 +383,17 @@ stages:
       - motiontrans/mjcf_xml.py
       - motiontrans/registry.py
       - motiontrans/workspace.py
+      - motiontrans/deploy/__init__.py
+      - motiontrans/deploy/client.py
+      - motiontrans/deploy/executor.py
+      - motiontrans/deploy/loop.py
+      - motiontrans/deploy/protocol.py
+      - motiontrans/deploy/robot.py
+      - motiontrans/deploy/safety.py
+      - motiontrans/deploy/serve_process.py
+      - motiontrans/deploy/server.py
+      - motiontrans/deploy/session.py
+      - motiontrans/deploy/wire.py
       - stages/evaluate.py
       - stages/common.py
     params:
@@ -433,6 +444,17 @@ stages:
       - motiontrans/mjcf_xml.py
       - motiontrans/registry.py
       - motiontrans/workspace.py
+      - motiontrans/deploy/__init__.py
+      - motiontrans/deploy/client.py
+      - motiontrans/deploy/executor.py
+      - motiontrans/deploy/loop.py
+      - motiontrans/deploy/protocol.py
+      - motiontrans/deploy/robot.py
+      - motiontrans/deploy/safety.py
+      - motiontrans/deploy/serve_process.py
+      - motiontrans/deploy/server.py
+      - motiontrans/deploy/session.py
+      - motiontrans/deploy/wire.py
       - stages/evaluate.py
       - stages/common.py
     params:
@@ -483,6 +505,18 @@ stages:
       - motiontrans/mjcf_xml.py
       - motiontrans/registry.py
       - motiontrans/workspace.py
+      - motiontrans/deploy/__init__.py
+      - motiontrans/deploy/client.py
+      - motiontrans/deploy/executor.py
+      - motiontrans/deploy/loop.py
+      - motiontrans/deploy/protocol.py
+      - motiontrans/deploy/robot.py
+      - motiontrans/deploy/safety.py
+      - motiontrans/deploy/serve_process.py
+      - motiontrans/deploy/server.py
+      - motiontrans/deploy/session.py
+      - motiontrans/deploy/wire.py
+      - commands/serve_policy.py
       - stages/evaluate.py
       - stages/common.py
     params:

@@ -29,7 +29,11 @@ from motiontrans.vcs import command_env
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 RAW_DIR = "data/raw/sessions"  # where ingested sessions live (docs/pipeline.md)
 INDEX_FILE = "sessions.yaml"
-EXCLUDED_STAGES = frozenset({"synth"})  # simulated sessions: not run in these repos
+# Not run in these repos: the simulated sessions (they bring their own), and the model half (its
+# stages have tests of their own; their params name the embedded default's tasks).
+EXCLUDED_STAGES = frozenset(
+    {"synth", "train", "finetune", "evaluate_scripted", "evaluate_replay", "evaluate"}
+)
 # Python bytecode (the project's .dvcignore has no patterns yet): ``__pycache__`` inside a code
 # dependency would otherwise change its hash whenever Python writes or updates bytecode.
 DVCIGNORE = "__pycache__/\n*.pyc\n"
