@@ -255,6 +255,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             "cpu_count": os.cpu_count(),
             "loadavg_1min": round(os.getloadavg()[0], 2),
             "torch_version": torch.__version__,
+            # with another job on one of 2 cores, OpenMP's default active wait makes 2-thread act
+            # calls wait on a descheduled thread (seconds); PASSIVE trades that for a smaller cost
+            "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
             "train": presets,
             "act": act,
             "goals": {
