@@ -146,6 +146,18 @@ def _device(config: TrainConfig, ranks: Ranks = Ranks()) -> torch.device:
 
 
 @contextlib.contextmanager
+def _deterministic_algorithms(on: bool) -> Iterator[None]:
+    """torch's deterministic algorithms for the block (when ``on``), the previous setting after."""
+    previous = torch.are_deterministic_algorithms_enabled()
+    if on:
+        torch.use_deterministic_algorithms(True)
+    try:
+        yield
+    finally:
+        torch.use_deterministic_algorithms(previous)
+
+
+@contextlib.contextmanager
 def _process_group(ranks: Ranks, config: TrainConfig, device: torch.device) -> Iterator[None]:
     """Join torchrun's process group for the run (gloo on CPU, nccl on GPUs), leave it after."""
     if ranks.world == 1:
@@ -262,7 +274,12 @@ def train(
     The process's torch thread count is set for the run and restored afterwards."""
     ranks = _ranks_from_env()
     device = _device(config, ranks)
-    with _torch_threads(_intra_op_threads(config, device)), _process_group(ranks, config, device):
+    deterministic = device.type == "cpu" and config.deterministic
+    with (
+        _torch_threads(_intra_op_threads(config, device)),
+        _deterministic_algorithms(deterministic),
+        _process_group(ranks, config, device),
+    ):
         return _train(
             Path(dataset_dir),
             Path(out_dir),
@@ -294,8 +311,6 @@ def _train(
 ) -> TrainResult | None:
     from dvclive import Live
 
-    if device.type == "cpu" and config.deterministic:
-        torch.use_deterministic_algorithms(True)
     dataset = ShardDataset(dataset_dir, loader)
     if warm_start is not None:
         dataset.use_normalizers(*warm_start.normalizers)
