@@ -37,5 +37,5 @@ def test_local_weights_load_exactly(tmp_path: Path) -> None:
     assert encoder.pretrained is True
     loaded = encoder.module.backbone.state_dict()
     assert all(torch.equal(loaded[k], v) for k, v in saved.state_dict().items())
-    with pytest.raises(ConfigError, match="no config.json"):
+    with pytest.raises(ConfigError, match=r"no config\.json"):
         ENCODERS.get("dinov2_base")(replace(config, pretrained_dir=tmp_path / "missing"))

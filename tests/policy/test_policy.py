@@ -4,6 +4,7 @@ loss, and checkpoints that fail with one line naming the file."""
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -168,14 +169,10 @@ def test_a_checkpoint_of_another_dataset_or_model_is_refused(
     _one_line(exc, ckpt / EMA_WEIGHTS_FILE)
 
 
-def test_dinov2_without_transformers_is_a_clear_error() -> None:
-    try:
-        import transformers  # noqa: F401
-    except ImportError:
-        config = PolicyConfig(encoder="dinov2_small", image_size=28)
-        with pytest.raises(ConfigError, match="needs the 'transformers' package"):
-            build_model(config, LoaderConfig(), n_tasks=2)
-    else:
-        pytest.skip("transformers is installed")
+def test_dinov2_without_transformers_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "transformers", None)  # as if it were not installed
+    config = PolicyConfig(encoder="dinov2_small", image_size=28)
+    with pytest.raises(ConfigError, match="needs the 'transformers' package"):
+        build_model(config, LoaderConfig(), n_tasks=2)
     with pytest.raises(ConfigError, match="unknown image encoder 'vit_huge'"):
         PolicyConfig(encoder="vit_huge")
