@@ -78,9 +78,10 @@ class Dinov2Encoder(nn.Module):
 
 
 # The published DINOv2 ViT-S/14 and ViT-B/14 shapes (for the random init).
-_DINOV2_SHAPES = {
-    "dinov2_small": {"hidden_size": 384, "num_hidden_layers": 12, "num_attention_heads": 6},
-    "dinov2_base": {"hidden_size": 768, "num_hidden_layers": 12, "num_attention_heads": 12},
+# (hidden size, layers, attention heads)
+_DINOV2_SHAPES: dict[str, tuple[int, int, int]] = {
+    "dinov2_small": (384, 12, 6),
+    "dinov2_base": (768, 12, 12),
 }
 
 
@@ -99,7 +100,14 @@ def _dinov2(name: str) -> EncoderFactory:
             backbone = Dinov2Model.from_pretrained(str(config.pretrained_dir), local_files_only=True)
             pretrained = True
         else:
-            backbone = Dinov2Model(Dinov2Config(image_size=config.image_size, **_DINOV2_SHAPES[name]))
+            hidden, layers, heads = _DINOV2_SHAPES[name]
+            shape = Dinov2Config(
+                image_size=config.image_size,
+                hidden_size=hidden,
+                num_hidden_layers=layers,
+                num_attention_heads=heads,
+            )
+            backbone = Dinov2Model(shape)
             pretrained = False
         hidden = int(backbone.config.hidden_size)
         return Encoder(Dinov2Encoder(backbone, hidden, config.image_features), pretrained=pretrained)
