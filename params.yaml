@@ -134,7 +134,7 @@ policy:                             # the multi-task Diffusion Policy (small CPU
   proprio_hidden: 128
   proprio_layers: 4                 # 4-layer proprio MLP over T_P
   proprio_features: 64
-  down_dims: [32, 64, 128]          # U-Net widths (paper: [256, 512, 1024])
+  down_dims: [64, 128]              # U-Net widths (paper: [256, 512, 1024]); CPU: 2 wide levels learn faster than 3 narrow
   kernel_size: 5
   n_groups: 8
   step_embedding_dim: 32

@@ -24,7 +24,7 @@ class PolicyConfig:
     proprio_hidden: int = 128
     proprio_layers: int = 4  # the proprio MLP's linear layers
     proprio_features: int = 64
-    down_dims: tuple[int, ...] = (32, 64, 128)  # U-Net widths (paper: 256, 512, 1024)
+    down_dims: tuple[int, ...] = (64, 128)  # U-Net widths (paper: 256, 512, 1024)
     kernel_size: int = 5
     n_groups: int = 8
     step_embedding_dim: int = 32  # diffusion-step embedding
