@@ -14,6 +14,7 @@ import typer
 
 from motiontrans.errors import MotionTransError
 from motiontrans.train.finetune import FinetuneConfig
+from motiontrans.train.state import default_state_dir
 from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config
 
 PARAMS_SECTION = "finetune"
@@ -31,7 +32,7 @@ def run_finetune(
 ) -> str:
     from motiontrans.train.finetune import finetune
 
-    state = state_dir if state_dir is not None else out_dir.parent / f"{out_dir.name}.state"
+    state = state_dir if state_dir is not None else default_state_dir(out_dir)
     result = finetune(checkpoint, dataset_dir, out_dir, config, state, progress=progress)
     assert result is not None
     start = "from scratch" if config.from_scratch else f"from {checkpoint}"

@@ -18,6 +18,7 @@ from motiontrans.dataset.loader import LoaderConfig
 from motiontrans.dataset.prepare import PrepareConfig
 from motiontrans.errors import MotionTransError
 from motiontrans.train.config import TrainConfig
+from motiontrans.train.state import default_state_dir
 from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config
 
 PARAMS_SECTION = "train"
@@ -37,7 +38,7 @@ def run_train(
 ) -> str:
     from motiontrans.train.loop import train
 
-    state = state_dir if state_dir is not None else out_dir.parent / f"{out_dir.name}.state"
+    state = state_dir if state_dir is not None else default_state_dir(out_dir)
     result = train(dataset_dir, out_dir, config, loader, image_transform, state, progress=progress)
     assert result is not None
     resumed = f", resumed at step {result.resumed_from}" if result.resumed_from else ""

@@ -92,3 +92,8 @@ def load_state(state_dir: Path, run_key: str) -> ResumeState | None:
         optimizer={"state": optimizer_state, "param_groups": meta["param_groups"]},
         extra=meta["extra"],
     )
+
+
+def default_state_dir(out_dir: Path) -> Path:
+    """Where a run writing ``out_dir`` keeps its resume state unless told: ``<out>.state`` beside it."""
+    return out_dir.parent / f"{out_dir.name}.state"
