@@ -1,10 +1,9 @@
-# The motiontrans DAG. The session list comes from sessions.yaml (written by `motiontrans index`,
-# see motiontrans/index.py): every session gets its own stages through foreach, so adding one
-# session adds stages and reruns only those plus the aggregates. Params: one section per stage in
-# params.yaml, mapped one-to-one onto the stage's frozen config dataclass.
-vars:
-  - sessions.yaml
-
+# The motiontrans DAG. The per-session stages (calibrate, ingest, retarget, prepare) live in the
+# session buckets' pipelines, pipelines/sessions/<bucket>/dvc.yaml, generated with sessions.yaml by
+# `motiontrans index` (motiontrans/pipelines.py): each runs one process over a bucket's sessions and
+# writes one output per session. DVC collects every dvc.yaml, so `dvc repro` runs them before the
+# aggregates here, and adding sessions adds a bucket without rerunning the others. Params: one
+# section per stage in params.yaml, mapped one-to-one onto the stage's frozen config dataclass.
 stages:
   # The embedded default: simulated sessions (human + calibration + robot), deterministic.
   synth:
@@ -28,133 +27,6 @@ stages:
       - synth
     outs:
       - data/raw/sim
-
-  calibrate:
-    foreach: ${calibration}
-    do:
-      cmd: >-
-        motiontrans calibrate ${item.file} --out data/calibration/${key}.json --params params.yaml
-        --record-failure
-      deps:
-        - ${item.file}
-        - motiontrans/calibration
-        - motiontrans/recording
-        - motiontrans/geometry.py
-        - motiontrans/config.py
-        - motiontrans/errors.py
-        - motiontrans/io.py
-        - motiontrans/registry.py
-        - stages/calibrate.py
-        - stages/common.py
-      params:
-        - calibrate
-      outs:
-        - data/calibration/${key}.json
-
-  ingest:
-    foreach: ${episodes}
-    do:
-      cmd: motiontrans ingest ${item.file} --out data/ingest/${key} --params params.yaml
-      deps:
-        - ${item.file}
-        - motiontrans/ingest
-        - motiontrans/recording
-        - motiontrans/interim.py
-        - motiontrans/geometry.py
-        - motiontrans/config.py
-        - motiontrans/errors.py
-        - motiontrans/io.py
-        - stages/ingest.py
-        - stages/common.py
-      params:
-        - ingest
-      outs:
-        - data/ingest/${key}
-
-  retarget_human:
-    foreach: ${human}
-    do:
-      cmd: >-
-        motiontrans retarget data/ingest/${key} --calibration data/calibration/${item.calibration}.json
-        --out data/retarget/${key} --params params.yaml
-      deps:
-        - data/ingest/${key}
-        - data/calibration/${item.calibration}.json
-        - motiontrans/retarget
-        - motiontrans/robots
-        - motiontrans/human
-        - motiontrans/recording/__init__.py
-        - motiontrans/recording/codec.py
-        - motiontrans/recording/schema.py
-        - motiontrans/recording/writer.py
-        - motiontrans/workspace.py
-        - motiontrans/mjcf_xml.py
-        - motiontrans/interim.py
-        - motiontrans/geometry.py
-        - motiontrans/config.py
-        - motiontrans/errors.py
-        - motiontrans/io.py
-        - motiontrans/registry.py
-        - stages/retarget.py
-        - stages/common.py
-      params:
-        - retarget
-      outs:
-        - data/retarget/${key}
-
-  retarget_robot:
-    foreach: ${robot}
-    do:
-      cmd: motiontrans retarget data/ingest/${key} --out data/retarget/${key} --params params.yaml
-      deps:
-        - data/ingest/${key}
-        - motiontrans/retarget
-        - motiontrans/robots
-        - motiontrans/human
-        - motiontrans/recording/__init__.py
-        - motiontrans/recording/codec.py
-        - motiontrans/recording/schema.py
-        - motiontrans/recording/writer.py
-        - motiontrans/workspace.py
-        - motiontrans/mjcf_xml.py
-        - motiontrans/interim.py
-        - motiontrans/geometry.py
-        - motiontrans/config.py
-        - motiontrans/errors.py
-        - motiontrans/io.py
-        - motiontrans/registry.py
-        - stages/retarget.py
-        - stages/common.py
-      params:
-        - retarget
-      outs:
-        - data/retarget/${key}
-
-  prepare:
-    foreach: ${episodes}
-    do:
-      cmd: >-
-        motiontrans prepare --ingest data/ingest/${key} --retarget data/retarget/${key}
-        --out data/prepared/${key} --params params.yaml
-      deps:
-        - data/ingest/${key}
-        - data/retarget/${key}
-        - motiontrans/dataset/__init__.py
-        - motiontrans/dataset/prepare.py
-        - motiontrans/dataset/timeline.py
-        - motiontrans/dataset/images.py
-        - motiontrans/dataset/schema.py
-        - motiontrans/interim.py
-        - motiontrans/geometry.py
-        - motiontrans/config.py
-        - motiontrans/errors.py
-        - motiontrans/io.py
-        - stages/prepare.py
-        - stages/common.py
-      params:
-        - prepare
-      outs:
-        - data/prepared/${key}
 
   shards:
     cmd: motiontrans shards --prepared data/prepared --out data/dataset --params params.yaml
@@ -200,10 +72,7 @@ stages:
       - motiontrans/retarget
       - motiontrans/robots
       - motiontrans/human
-      - motiontrans/recording/__init__.py
-      - motiontrans/recording/codec.py
-      - motiontrans/recording/schema.py
-      - motiontrans/recording/writer.py
+      - motiontrans/recording
       - motiontrans/workspace.py
       - motiontrans/mjcf_xml.py
       - motiontrans/interim.py
@@ -362,10 +231,7 @@ stages:
       - motiontrans/robots
       - motiontrans/human
       - motiontrans/calibration
-      - motiontrans/recording/__init__.py
-      - motiontrans/recording/codec.py
-      - motiontrans/recording/schema.py
-      - motiontrans/recording/writer.py
+      - motiontrans/recording
       - motiontrans/dataset/__init__.py
       - motiontrans/dataset/chunking.py
       - motiontrans/dataset/images.py
@@ -394,6 +260,8 @@ stages:
       - motiontrans/deploy/server.py
       - motiontrans/deploy/session.py
       - motiontrans/deploy/wire.py
+      - commands/cli.py
+      - commands/serve_policy.py
       - stages/evaluate.py
       - stages/common.py
     params:
@@ -423,10 +291,7 @@ stages:
       - motiontrans/robots
       - motiontrans/human
       - motiontrans/calibration
-      - motiontrans/recording/__init__.py
-      - motiontrans/recording/codec.py
-      - motiontrans/recording/schema.py
-      - motiontrans/recording/writer.py
+      - motiontrans/recording
       - motiontrans/dataset/__init__.py
       - motiontrans/dataset/chunking.py
       - motiontrans/dataset/images.py
@@ -455,6 +320,8 @@ stages:
       - motiontrans/deploy/server.py
       - motiontrans/deploy/session.py
       - motiontrans/deploy/wire.py
+      - commands/cli.py
+      - commands/serve_policy.py
       - stages/evaluate.py
       - stages/common.py
     params:
@@ -484,10 +351,7 @@ stages:
       - motiontrans/robots
       - motiontrans/human
       - motiontrans/calibration
-      - motiontrans/recording/__init__.py
-      - motiontrans/recording/codec.py
-      - motiontrans/recording/schema.py
-      - motiontrans/recording/writer.py
+      - motiontrans/recording
       - motiontrans/dataset/__init__.py
       - motiontrans/dataset/chunking.py
       - motiontrans/dataset/images.py
@@ -516,6 +380,7 @@ stages:
       - motiontrans/deploy/server.py
       - motiontrans/deploy/session.py
       - motiontrans/deploy/wire.py
+      - commands/cli.py
       - commands/serve_policy.py
       - stages/evaluate.py
       - stages/common.py

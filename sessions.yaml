@@ -1,135 +1,184 @@
-# Session index (format 1); `motiontrans index` writes it
+# Session index (format 2); `motiontrans index` writes it
 calibration:
   banana_plate-c00:
+    bucket: b0000
     file: data/raw/sim/banana_plate-c00.mcap
   bread_bucket-c00:
+    bucket: b0000
     file: data/raw/sim/bread_bucket-c00.mcap
   close_laptop-c00:
+    bucket: b0000
     file: data/raw/sim/close_laptop-c00.mcap
   press_stapler-c00:
+    bucket: b0000
     file: data/raw/sim/press_stapler-c00.mcap
   toy_bear_box-c00:
+    bucket: b0000
     file: data/raw/sim/toy_bear_box-c00.mcap
 episodes:
   banana_plate-h0000:
+    bucket: b0000
     file: data/raw/sim/banana_plate-h0000.mcap
     kind: human
   banana_plate-h0001:
+    bucket: b0000
     file: data/raw/sim/banana_plate-h0001.mcap
     kind: human
   bread_bucket-h0000:
+    bucket: b0000
     file: data/raw/sim/bread_bucket-h0000.mcap
     kind: human
   bread_bucket-h0001:
+    bucket: b0000
     file: data/raw/sim/bread_bucket-h0001.mcap
     kind: human
   bread_pad-r0000:
+    bucket: b0000
     file: data/raw/sim/bread_pad-r0000.mcap
     kind: robot
   bread_pad-r0001:
+    bucket: b0000
     file: data/raw/sim/bread_pad-r0001.mcap
     kind: robot
   bread_platform-r0000:
+    bucket: b0000
     file: data/raw/sim/bread_platform-r0000.mcap
     kind: robot
   bread_platform-r0001:
+    bucket: b0000
     file: data/raw/sim/bread_platform-r0001.mcap
     kind: robot
   capybara_ppad-r0000:
+    bucket: b0000
     file: data/raw/sim/capybara_ppad-r0000.mcap
     kind: robot
   capybara_ppad-r0001:
+    bucket: b0000
     file: data/raw/sim/capybara_ppad-r0001.mcap
     kind: robot
   close_laptop-h0000:
+    bucket: b0000
     file: data/raw/sim/close_laptop-h0000.mcap
     kind: human
   close_laptop-h0001:
+    bucket: b0000
     file: data/raw/sim/close_laptop-h0001.mcap
     kind: human
   mango_bowl-r0000:
+    bucket: b0000
     file: data/raw/sim/mango_bowl-r0000.mcap
     kind: robot
   mango_bowl-r0001:
+    bucket: b0000
     file: data/raw/sim/mango_bowl-r0001.mcap
     kind: robot
   press_mouse-r0000:
+    bucket: b0000
     file: data/raw/sim/press_mouse-r0000.mcap
     kind: robot
   press_mouse-r0001:
+    bucket: b0000
     file: data/raw/sim/press_mouse-r0001.mcap
     kind: robot
   press_stapler-h0000:
+    bucket: b0000
     file: data/raw/sim/press_stapler-h0000.mcap
     kind: human
   press_stapler-h0001:
+    bucket: b0000
     file: data/raw/sim/press_stapler-h0001.mcap
     kind: human
   push_cube-r0000:
+    bucket: b0000
     file: data/raw/sim/push_cube-r0000.mcap
     kind: robot
   push_cube-r0001:
+    bucket: b0000
     file: data/raw/sim/push_cube-r0001.mcap
     kind: robot
   toy_bear_box-h0000:
+    bucket: b0000
     file: data/raw/sim/toy_bear_box-h0000.mcap
     kind: human
   toy_bear_box-h0001:
+    bucket: b0000
     file: data/raw/sim/toy_bear_box-h0001.mcap
     kind: human
 human:
   banana_plate-h0000:
+    bucket: b0000
     calibration: banana_plate-c00
     file: data/raw/sim/banana_plate-h0000.mcap
   banana_plate-h0001:
+    bucket: b0000
     calibration: banana_plate-c00
     file: data/raw/sim/banana_plate-h0001.mcap
   bread_bucket-h0000:
+    bucket: b0000
     calibration: bread_bucket-c00
     file: data/raw/sim/bread_bucket-h0000.mcap
   bread_bucket-h0001:
+    bucket: b0000
     calibration: bread_bucket-c00
     file: data/raw/sim/bread_bucket-h0001.mcap
   close_laptop-h0000:
+    bucket: b0000
     calibration: close_laptop-c00
     file: data/raw/sim/close_laptop-h0000.mcap
   close_laptop-h0001:
+    bucket: b0000
     calibration: close_laptop-c00
     file: data/raw/sim/close_laptop-h0001.mcap
   press_stapler-h0000:
+    bucket: b0000
     calibration: press_stapler-c00
     file: data/raw/sim/press_stapler-h0000.mcap
   press_stapler-h0001:
+    bucket: b0000
     calibration: press_stapler-c00
     file: data/raw/sim/press_stapler-h0001.mcap
   toy_bear_box-h0000:
+    bucket: b0000
     calibration: toy_bear_box-c00
     file: data/raw/sim/toy_bear_box-h0000.mcap
   toy_bear_box-h0001:
+    bucket: b0000
     calibration: toy_bear_box-c00
     file: data/raw/sim/toy_bear_box-h0001.mcap
 robot:
   bread_pad-r0000:
+    bucket: b0000
     file: data/raw/sim/bread_pad-r0000.mcap
   bread_pad-r0001:
+    bucket: b0000
     file: data/raw/sim/bread_pad-r0001.mcap
   bread_platform-r0000:
+    bucket: b0000
     file: data/raw/sim/bread_platform-r0000.mcap
   bread_platform-r0001:
+    bucket: b0000
     file: data/raw/sim/bread_platform-r0001.mcap
   capybara_ppad-r0000:
+    bucket: b0000
     file: data/raw/sim/capybara_ppad-r0000.mcap
   capybara_ppad-r0001:
+    bucket: b0000
     file: data/raw/sim/capybara_ppad-r0001.mcap
   mango_bowl-r0000:
+    bucket: b0000
     file: data/raw/sim/mango_bowl-r0000.mcap
   mango_bowl-r0001:
+    bucket: b0000
     file: data/raw/sim/mango_bowl-r0001.mcap
   press_mouse-r0000:
+    bucket: b0000
     file: data/raw/sim/press_mouse-r0000.mcap
   press_mouse-r0001:
+    bucket: b0000
     file: data/raw/sim/press_mouse-r0001.mcap
   push_cube-r0000:
+    bucket: b0000
     file: data/raw/sim/push_cube-r0000.mcap
   push_cube-r0001:
+    bucket: b0000
     file: data/raw/sim/push_cube-r0001.mcap

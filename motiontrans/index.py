@@ -1,19 +1,22 @@
 """The session index: which raw sessions the DAG processes, and how they relate.
 
-``sessions.yaml`` (repository root) is the one place the session list reaches ``dvc.yaml``: it is
-loaded through ``vars`` and expanded with ``foreach``, so every session gets its own stages
-(``ingest@<id>``, ``retarget_human@<id>``, ...) and adding one session adds stages without touching
-the others. It is written by ``motiontrans index`` (and by the ingestion flow), sorted and
-canonical, so the same raw store always gives the same bytes::
+``sessions.yaml`` (repository root) is the session list of the DAG. It is written by
+``motiontrans index`` (and by the ingestion flow), sorted and canonical, so the same raw store and
+the same previous index always give the same bytes::
 
     calibration:            # calibration sessions
-      <id>: {file: data/raw/<id>.mcap}
+      <id>: {file: data/raw/<id>.mcap, bucket: b0000}
     human:                  # human demonstrations, each with its calibration session
-      <id>: {file: data/raw/<id>.mcap, calibration: <calibration id>}
+      <id>: {file: data/raw/<id>.mcap, calibration: <calibration id>, bucket: b0000}
     robot:                  # robot teleoperation sessions
-      <id>: {file: data/raw/<id>.mcap}
+      <id>: {file: data/raw/<id>.mcap, bucket: b0000}
     episodes:               # human + robot, for the stages common to both
-      <id>: {file: ..., kind: human|robot}
+      <id>: {file: ..., kind: human|robot, bucket: b0000}
+
+Every session belongs to a bucket (:mod:`motiontrans.pipelines`): the index writes each bucket's
+manifest and pipeline file under ``pipelines/sessions/<bucket>/``, and those run the per-session
+stages, many sessions to a process. A session keeps its bucket across rewrites of the index
+(read back from the previous ``sessions.yaml``); new sessions fill new buckets.
 """
 
 from __future__ import annotations
@@ -28,11 +31,13 @@ import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from motiontrans.buckets import DEFAULT_BUCKET_SIZE, assign_buckets
 from motiontrans.errors import SessionError
 from motiontrans.io import write_bytes_atomic
+from motiontrans.pipelines import write_pipelines
 from motiontrans.recording import schema as S
 
-INDEX_FORMAT_VERSION = 1
+INDEX_FORMAT_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -77,13 +82,18 @@ def scan_raw_store(raw_dir: Path, base: Path) -> list[IndexedSession]:
     return [sessions[k] for k in sorted(sessions)]
 
 
-def build_index(sessions: list[IndexedSession]) -> dict[str, Any]:
-    """The index document; a human session whose calibration session is absent is an error."""
+def build_index(sessions: list[IndexedSession], buckets: dict[str, str] | None = None) -> dict[str, Any]:
+    """The index document; a human session whose calibration session is absent is an error.
+    ``buckets``: {session id: bucket} (default: :func:`motiontrans.pipelines.assign_buckets` from
+    scratch)."""
+    if buckets is None:
+        buckets = assign_buckets([s.session_id for s in sessions], {})
     calibration_ids = {s.session_id for s in sessions if s.kind == "calibration"}
     index: dict[str, Any] = {"calibration": {}, "human": {}, "robot": {}, "episodes": {}}
     for s in sessions:
+        bucket = buckets[s.session_id]
         if s.kind == "calibration":
-            index["calibration"][s.session_id] = {"file": s.file}
+            index["calibration"][s.session_id] = {"file": s.file, "bucket": bucket}
             continue
         if s.kind == "human":
             if s.calibration not in calibration_ids:
@@ -93,10 +103,10 @@ def build_index(sessions: list[IndexedSession]) -> dict[str, Any]:
                     code="missing_calibration",
                     session_id=s.session_id,
                 )
-            index["human"][s.session_id] = {"file": s.file, "calibration": s.calibration}
+            index["human"][s.session_id] = {"file": s.file, "calibration": s.calibration, "bucket": bucket}
         else:
-            index["robot"][s.session_id] = {"file": s.file}
-        index["episodes"][s.session_id] = {"file": s.file, "kind": s.kind}
+            index["robot"][s.session_id] = {"file": s.file, "bucket": bucket}
+        index["episodes"][s.session_id] = {"file": s.file, "kind": s.kind, "bucket": bucket}
     return index
 
 
@@ -105,11 +115,51 @@ def dump_index(index: dict[str, Any]) -> bytes:
     return (header + yaml.safe_dump(index, sort_keys=True, default_flow_style=False)).encode()
 
 
-def write_index(raw_dir: Path, index_path: Path) -> dict[str, Any]:
-    """Scan ``raw_dir`` and write the index atomically; paths are relative to the index's folder."""
-    index = build_index(scan_raw_store(raw_dir, Path(index_path).resolve().parent))
+def previous_buckets(index_path: Path) -> dict[str, str]:
+    """{session id: bucket} of an existing index (none when it is absent or of format 1)."""
+    if not Path(index_path).is_file():
+        return {}
+    document = load_index(index_path)
+    return {
+        sid: str(entry["bucket"])
+        for section in ("calibration", "episodes")
+        for sid, entry in document[section].items()
+        if isinstance(entry, dict) and "bucket" in entry
+    }
+
+
+def write_index(
+    raw_dir: Path,
+    index_path: Path,
+    *,
+    bucket_size: int = DEFAULT_BUCKET_SIZE,
+    repack: bool = False,
+    pipelines: bool | None = None,
+) -> dict[str, Any]:
+    """Scan ``raw_dir`` and write the index atomically (paths relative to the index's folder, the
+    repository root), keeping each known session's bucket unless ``repack``; with ``pipelines``,
+    also (re)write the bucket pipelines under that folder. ``None``: unless the folder's
+    ``dvc.yaml`` expands the index itself (``vars`` + ``foreach``, as small test DAGs do)."""
+    index_path = Path(index_path)
+    sessions = scan_raw_store(raw_dir, index_path.resolve().parent)
+    previous = {} if repack else previous_buckets(index_path)
+    index = build_index(sessions, assign_buckets([s.session_id for s in sessions], previous, bucket_size))
     write_bytes_atomic(index_path, dump_index(index))
+    if pipelines is None:
+        pipelines = not expands_index_itself(index_path)
+    if pipelines:
+        write_pipelines(index, index_path.resolve().parent)
     return index
+
+
+def expands_index_itself(index_path: Path) -> bool:
+    """Whether the ``dvc.yaml`` beside the index loads it as ``vars`` (per-session ``foreach``
+    stages of its own, so no bucket pipelines)."""
+    dvc_yaml = Path(index_path).resolve().parent / "dvc.yaml"
+    if not dvc_yaml.is_file():
+        return False
+    document = yaml.safe_load(dvc_yaml.read_text()) or {}
+    return Path(index_path).name in [str(v) for v in document.get("vars", []) if isinstance(v, str)]
 
 
 def load_index(index_path: Path) -> dict[str, Any]:

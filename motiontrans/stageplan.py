@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from motiontrans.buckets import PIPELINES_DIR
 from motiontrans.errors import MotionTransError
 from motiontrans.vcs import CommandFailedError, command_env, run_command
 
@@ -39,8 +40,15 @@ class StageJob:
 
 
 def is_foreach_stage(address: str) -> bool:
-    """Per-session stages are the ones ``foreach`` generated (``name@key``)."""
-    return "@" in address
+    """Per-session stages: those of a session bucket's pipeline
+    (``pipelines/sessions/<bucket>/dvc.yaml:<name>``, see :mod:`motiontrans.pipelines`) and any
+    that ``foreach`` generated (``name@key``)."""
+    return "@" in address or address.startswith(PIPELINES_DIR + "/")
+
+
+def stage_name(address: str) -> str:
+    """``ingest`` of ``ingest@<id>`` and of ``pipelines/sessions/b0000/dvc.yaml:ingest``."""
+    return address.split("@", 1)[0].rsplit(":", 1)[-1]
 
 
 @dataclass(frozen=True)
@@ -112,7 +120,7 @@ def dvc_stage_plan(repo: Path, names: Sequence[str] | None = None, *, only_stale
     def wanted(address: str) -> bool:
         if not is_foreach_stage(address) or address not in stale:
             return False
-        return names is None or address.split("@", 1)[0] in names
+        return names is None or stage_name(address) in names
 
     planned = [a for a in order if wanted(a)]
     planned_set = set(planned)

@@ -1,4 +1,5 @@
-"""Stage ``calibrate`` (per calibration session): MCAP -> calibration JSON with vr_to_camera.
+"""Stage ``calibrate`` (per calibration session, run per bucket of sessions): MCAP -> calibration JSON
+with vr_to_camera.
 
 Params section ``calibrate`` maps onto :class:`motiontrans.calibration.CalibrationConfig`.
 """
@@ -9,6 +10,7 @@ from pathlib import Path
 
 import typer
 
+from motiontrans.buckets import read_bucket
 from motiontrans.calibration import CalibrationConfig, CalibrationResult, calibrate, write_calibration
 from motiontrans.errors import MotionTransError, SessionError
 from motiontrans.io import write_json_atomic
@@ -51,11 +53,40 @@ def summary_line(result: CalibrationResult) -> str:
     )
 
 
+def calibrate_or_record(session_path: Path, out_path: Path, config: CalibrationConfig) -> str:
+    """Calibrate one session; one that cannot be calibrated gets a failure record. The log line."""
+    try:
+        result = run_calibrate(session_path, out_path, config)
+    except SessionError as exc:
+        write_failure_record(out_path, session_path, exc)
+        return f"{exc.session_id or session_path.stem}: FAILED ({exc.one_line()}) -> {out_path}"
+    return f"{summary_line(result)} -> {out_path}"
+
+
+def run_calibrate_bucket(manifest: Path, out_root: Path, config: CalibrationConfig) -> list[str]:
+    """Calibrate every calibration session of a bucket into ``out_root/<id>.json`` in one process,
+    recording the failures (the human sessions that need one are then rejected with the reason)."""
+    bucket, files = read_bucket(manifest)
+    return [
+        calibrate_or_record(files[s.session_id], Path(out_root) / f"{s.session_id}.json", config)
+        for s in bucket.of_kind("calibration")
+    ]
+
+
 def register(app: typer.Typer) -> None:
     @app.command("calibrate")
     def calibrate_command(
-        session: Path = typer.Argument(..., help="Calibration session (.mcap)."),
-        out: Path = typer.Option(..., "--out", help="Calibration JSON to write."),
+        session: Path | None = typer.Argument(None, help="Calibration session (.mcap)."),
+        out: Path = typer.Option(
+            ..., "--out", help="Calibration JSON to write (with --bucket: the folder to write them in)."
+        ),
+        bucket: Path | None = typer.Option(
+            None,
+            "--bucket",
+            exists=True,
+            dir_okay=False,
+            help="A bucket manifest: calibrate all its calibration sessions (failures recorded).",
+        ),
         params: Path | None = PARAMS_OPTION,
         strict: bool = typer.Option(False, "--strict", help="Exit 1 when the result misses its limits."),
         record_failure: bool = typer.Option(
@@ -71,6 +102,19 @@ def register(app: typer.Typer) -> None:
         result misses its limits, 2 (one line on stderr, nothing written) when the session cannot
         be calibrated or the params are wrong.
         """
+        if (session is None) == (bucket is None):
+            raise typer.BadParameter("give either a calibration session or --bucket")
+        if bucket is not None:
+            try:
+                lines = run_calibrate_bucket(
+                    bucket, out, stage_config(CalibrationConfig, params, PARAMS_SECTION)
+                )
+            except MotionTransError as exc:
+                raise fail(exc) from exc
+            for line in lines:
+                typer.echo(line)
+            return
+        assert session is not None
         try:
             result = run_calibrate(session, out, stage_config(CalibrationConfig, params, PARAMS_SECTION))
         except SessionError as exc:

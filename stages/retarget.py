@@ -2,7 +2,8 @@
 
 For one ingested session folder (``ingest/<id>/frames.parquet`` + ``facts.json``) it writes
 ``retarget/<id>/trajectory.parquet`` (``TRAJECTORY_SCHEMA``) and ``facts.json``, the folder swapped
-in atomically (``run_retarget_batch`` does a folder of sessions with one shared solver).
+in atomically (``run_retarget_batch`` does a folder of sessions with one shared solver,
+``run_retarget_bucket`` the episodes of a session bucket, as the bucket pipelines run it).
 Sessions that ingest dropped or rejected (``status != "ok"``) get a
 facts file with that status copied and no trajectory; a session that fails here (unreadable frames,
 no matching calibration, degenerate keypoints) is written as ``rejected`` with a one-line reason and
@@ -20,6 +21,7 @@ from typing import Any
 
 import typer
 
+from motiontrans.buckets import read_bucket
 from motiontrans.errors import MotionTransError, SessionError
 from motiontrans.interim import FACTS_FILE, FRAMES_FILE, TRAJECTORY_FILE
 from motiontrans.io import atomic_dir, is_temporary, write_json_atomic
@@ -48,6 +50,7 @@ __all__ = [
     "register",
     "run_retarget",
     "run_retarget_batch",
+    "run_retarget_bucket",
 ]
 
 
@@ -199,11 +202,49 @@ def run_retarget_batch(
     ]
 
 
+def run_retarget_bucket(
+    manifest: Path | str,
+    ingest_root: Path | str,
+    calibration_root: Path | str,
+    out_root: Path | str,
+    config: RetargetConfig | None = None,
+) -> list[SessionOutcome]:
+    """Retarget the episodes of a bucket (``ingest_root/<id>`` -> ``out_root/<id>``), sharing one
+    solver; human sessions read ``calibration_root/<calibration id>.json`` (only those: the files the
+    bucket's stage declares)."""
+    bucket, _ = read_bucket(manifest)
+    episodes = bucket.of_kind("human", "robot")
+    calibrations: dict[str, Calibration] = {}
+    for cal in sorted({s.calibration for s in episodes if s.kind == "human" and s.calibration}):
+        path = Path(calibration_root) / f"{cal}.json"
+        if path.is_file():
+            calibrations.update(load_calibrations(path))
+    models = _Models(config or RetargetConfig())
+    return [
+        _retarget_session(
+            Path(ingest_root) / s.session_id, calibrations, Path(out_root) / s.session_id, models
+        )
+        for s in episodes
+    ]
+
+
 def register(app: typer.Typer) -> None:
     @app.command("retarget")
     def retarget_command(
-        session: Path = typer.Argument(..., help="One ingested session folder (ingest/<id>)."),
-        out: Path = typer.Option(..., "--out", help="Output folder for this session (retarget/<id>)."),
+        session: Path | None = typer.Argument(None, help="One ingested session folder (ingest/<id>)."),
+        out: Path = typer.Option(
+            ..., "--out", help="Output folder for this session (retarget/<id>; with --bucket: retarget/)."
+        ),
+        bucket: Path | None = typer.Option(
+            None,
+            "--bucket",
+            exists=True,
+            dir_okay=False,
+            help="A bucket manifest: retarget all its episodes.",
+        ),
+        ingest: Path | None = typer.Option(
+            None, "--ingest", help="With --bucket: the ingest folder (ingest/)."
+        ),
         calibration: Path | None = typer.Option(
             None,
             "--calibration",
@@ -212,9 +253,18 @@ def register(app: typer.Typer) -> None:
         params: Path | None = PARAMS_OPTION,
     ) -> None:
         """Human hands -> Inspire joints + wrist in the camera frame; robot sessions into the same format."""
+        if (session is None) == (bucket is None):
+            raise typer.BadParameter("give either an ingested session or --bucket")
         try:
             config = stage_config(RetargetConfig, params, PARAMS_SECTION)
-            outcome = run_retarget(session, calibration, out, config)
+            if bucket is not None:
+                if ingest is None or calibration is None:
+                    raise typer.BadParameter("--bucket needs --ingest and --calibration (folders)")
+                outcomes = run_retarget_bucket(bucket, ingest, calibration, out, config)
+            else:
+                assert session is not None
+                outcomes = [run_retarget(session, calibration, out, config)]
         except MotionTransError as exc:
             raise fail(exc) from None
-        typer.echo(outcome.line())
+        for outcome in outcomes:
+            typer.echo(outcome.line())

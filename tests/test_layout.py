@@ -23,12 +23,16 @@ from pathlib import Path
 import pytest
 import yaml
 
+from motiontrans.buckets import PIPELINES_DIR
+from motiontrans.codedeps import TRIVIAL_PACKAGE_ROOTS, import_closure
+from motiontrans.index import load_index
+from motiontrans.pipelines import render_pipelines
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "motiontrans"
 # Stages that exist to drive the simulator (the only stage modules allowed to import motiontrans.sim).
 SIM_STAGES = frozenset({"stages/synth.py", "stages/evaluate.py"})
-# Imported by every stage, but only docstrings and a version string: not listed in dvc.yaml.
-TRIVIAL_PACKAGE_ROOTS = frozenset({"motiontrans/__init__.py", "stages/__init__.py"})
+CODE_ROOTS = ("motiontrans/", "stages/", "commands/")
 
 
 def _module_name(path: Path, root: Path) -> str:
@@ -167,35 +171,14 @@ def test_a_violation_names_its_file_and_line(tmp_path, path, source, expected):
 # dvc.yaml code dependencies
 
 
-def _module_file(name: str) -> Path | None:
-    rel = Path(*name.split("."))
-    for candidate in (ROOT / rel.with_suffix(".py"), ROOT / rel / "__init__.py"):
-        if candidate.is_file():
-            return candidate
-    return None
-
-
-def import_closure(module: str) -> set[str]:
-    """Project files (relative paths) ``module`` imports, transitively; parent packages included."""
-    seen: set[str] = set()
-    todo = [module]
-    while todo:
-        name = todo.pop()
-        if name in seen or not name.startswith(("motiontrans", "stages")):
-            continue
-        path = _module_file(name)
-        if path is None:
-            continue
-        seen.add(name)
-        parts = name.split(".")
-        todo += [".".join(parts[:i]) for i in range(1, len(parts))]
-        todo += [m for m, _ in imports(path)]
-    return {_rel(p) for n in seen if (p := _module_file(n)) is not None}
-
-
-# The default target, then the dvc.yaml files of stages kept out of it (their stages set wdir: ..
-# so that their paths are relative to the repository root like the default target's).
-DVC_FILES = ("dvc.yaml", "exports/dvc.yaml")
+# The default target, the dvc.yaml files of stages kept out of it, and the generated pipelines of
+# the session buckets (all their stages set wdir to the repository root, so that their paths read
+# like the default target's).
+DVC_FILES = (
+    "dvc.yaml",
+    "exports/dvc.yaml",
+    *sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / PIPELINES_DIR).glob("*/dvc.yaml")),
+)
 
 
 def _stages() -> list[tuple[str, dict]]:
@@ -204,9 +187,16 @@ def _stages() -> list[tuple[str, dict]]:
         document = yaml.safe_load((ROOT / rel).read_text())
         for name, stage in document["stages"].items():
             body = stage.get("do", stage)
-            assert rel == "dvc.yaml" or body.get("wdir") == "..", f"{rel}: stage {name} needs wdir: .."
-            stages.append((name, body))
+            wdir = (ROOT / rel).parent / body.get("wdir", ".")
+            assert wdir.resolve() == ROOT, f"{rel}: stage {name} needs wdir set to the repository root"
+            stages.append((name if rel == "dvc.yaml" else f"{rel}:{name}", body))
     return stages
+
+
+def uncovered_imports(module: str, deps: list[str], root: Path = ROOT) -> list[str]:
+    """Project files ``module`` imports (transitively) that no entry of ``deps`` covers."""
+    closure = import_closure(module, root) - TRIVIAL_PACKAGE_ROOTS
+    return sorted(p for p in closure if not _covered(p, deps))
 
 
 def _covered(path: str, deps: list[str]) -> bool:
@@ -218,11 +208,9 @@ def test_dvc_code_deps_cover_what_each_stage_imports(name, body):
     command = body["cmd"].split()
     assert command[0] == "motiontrans", f"{name}: not a motiontrans command"
     module = "stages." + command[1].replace("-", "_")
-    deps = [
-        d for d in body.get("deps", []) if isinstance(d, str) and d.startswith(("motiontrans/", "stages/"))
-    ]
+    deps = [d for d in body.get("deps", []) if isinstance(d, str) and d.startswith(CODE_ROOTS)]
     closure = import_closure(module) - TRIVIAL_PACKAGE_ROOTS
-    missing = sorted(p for p in closure if not _covered(p, deps))
+    missing = uncovered_imports(module, deps)
     assert not missing, f"dvc.yaml stage {name}: add to deps (imported by {module}):\n" + "\n".join(missing)
     gone = [d for d in deps if not (ROOT / d).exists()]
     assert not gone, f"dvc.yaml stage {name}: deps that do not exist: {gone}"
@@ -239,3 +227,36 @@ def test_stages_match_dvc_yaml_one_to_one():
         f"not a dvc.yaml stage (move to commands/): {sorted(modules - run_by_dvc)}; "
         f"dvc.yaml runs a command outside stages/: {sorted(run_by_dvc - modules)}"
     )
+
+
+def test_a_stage_importing_an_uncovered_module_is_caught(tmp_path):
+    """The deps check on a small tree: a lazy import by string and a function-level import count."""
+    for rel, text in {
+        "motiontrans/__init__.py": "",
+        "motiontrans/a.py": "def f():\n    from motiontrans import b\n",
+        "motiontrans/b.py": "_LAZY = {'x': 'motiontrans.c'}\n",
+        "motiontrans/c.py": "",
+        "stages/__init__.py": "",
+        "stages/s.py": "from motiontrans.a import f\n",
+    }.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    assert uncovered_imports("stages.s", ["stages/s.py", "motiontrans/a.py"], tmp_path) == [
+        "motiontrans/b.py",
+        "motiontrans/c.py",
+    ]
+    assert uncovered_imports("stages.s", ["stages/s.py", "motiontrans"], tmp_path) == []
+
+
+def test_committed_bucket_pipelines_are_what_the_index_writes():
+    """pipelines/sessions/ is generated from sessions.yaml; stale files (a stage that gained an
+    import, an edited list) mean `motiontrans index` was not rerun."""
+    expected = render_pipelines(load_index(ROOT / "sessions.yaml"))
+    found = {
+        p.relative_to(ROOT).as_posix(): p.read_bytes()
+        for p in (ROOT / PIPELINES_DIR).glob("*/*.yaml")
+        if p.name != "dvc.lock"
+    }
+    assert sorted(found) == sorted(expected), "run: motiontrans index data/raw --out sessions.yaml"
+    stale = [rel for rel in expected if found[rel] != expected[rel]]
+    assert not stale, f"stale (run: motiontrans index data/raw --out sessions.yaml): {stale}"

@@ -27,6 +27,15 @@ class PolicyServerError(MotionTransError):
     """The policy server child did not start (its output says why)."""
 
 
+# The child runs this command module through the CLI; named as a module so that the code-dependency
+# closure (motiontrans.codedeps) of an evaluation stage includes it.
+SERVER_COMMAND_MODULE = "commands.serve_policy"
+
+
+def _command_name(module: str) -> str:
+    return module.rsplit(".", 1)[1].replace("_", "-")
+
+
 class PolicyServerProcess:
     def __init__(self, model: Path | str, *, host: str = "127.0.0.1", threads: int = 1) -> None:
         # torch on one thread (``--threads``): the same numbers as an in-process policy on one thread.
@@ -34,7 +43,7 @@ class PolicyServerProcess:
             sys.executable,
             "-m",
             "commands.cli",
-            "serve-policy",
+            _command_name(SERVER_COMMAND_MODULE),
             "--model",
             str(model),
             "--host",

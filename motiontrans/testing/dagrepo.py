@@ -1,10 +1,12 @@
 """Throw-away git + DVC repositories running the project's real ``dvc.yaml``, for DAG tests and benches.
 
 A repo made by :func:`create_repo` holds copies of ``dvc.yaml`` (without the ``synth`` stage: these
-repos bring their own raw sessions), ``params.yaml`` and the package folders that ``dvc.yaml``
-lists as code dependencies (so their hashes resolve), an empty raw store ``data/raw/sessions/`` and
-the session index ``sessions.yaml``. Stage commands run the installed ``motiontrans`` of this
-project's virtual environment; the copied package folders are only hashed.
+repos bring their own raw sessions), ``params.yaml`` and the package folders that ``dvc.yaml`` and
+the session buckets' pipelines list as code dependencies (so their hashes resolve), an empty raw
+store ``data/raw/sessions/``, the session index ``sessions.yaml`` and, once sessions are indexed,
+their bucket pipelines (``pipelines/sessions/<bucket>/``, written by the index). Stage commands
+run the installed ``motiontrans`` of this project's virtual environment; the copied package
+folders are only hashed.
 
 After a killed ``dvc repro`` (``kill -9``, OOM, power loss) tests do what a user does,
 ``motiontrans recover``: :func:`motiontrans.recovery.recover`.
@@ -85,9 +87,16 @@ def dag_document(project: Path = PROJECT_ROOT) -> dict[str, Any]:
 CODE_ROOTS = ("motiontrans/", "stages/")
 
 
+# The stage modules the session buckets' pipelines run (motiontrans.pipelines).
+BUCKET_STAGE_MODULES = ("stages.calibrate", "stages.ingest", "stages.retarget", "stages.prepare")
+
+
 def code_deps(document: dict[str, Any]) -> list[str]:
-    """Dependencies of the stages that are project code (``motiontrans/...``, ``stages/...``)."""
-    deps: set[str] = set()
+    """Dependencies of the stages that are project code (``motiontrans/...``, ``stages/...``): those
+    of ``document`` and of the bucket pipelines the index will write."""
+    from motiontrans.codedeps import stage_code_deps
+
+    deps: set[str] = {d for m in BUCKET_STAGE_MODULES for d in stage_code_deps(m)}
     for stage in document["stages"].values():
         body = stage.get("do", stage)
         deps.update(d for d in body.get("deps", []) if isinstance(d, str) and d.startswith(CODE_ROOTS))

@@ -11,22 +11,19 @@ import pyarrow.parquet as pq
 import pytest
 
 from motiontrans.testing import dagrepo
-from tests.dag.conftest import ADDED_SESSION, BASE_SESSIONS, CALIBRATION_ID, EXPECTED_EPISODES, add_sessions
+from tests.dag.conftest import ADDED_SESSION, CALIBRATION_ID, EXPECTED_EPISODES, add_sessions
 
 pytestmark = pytest.mark.slow  # real dvc repro runs: about a minute and a half together
 
-# The aggregate (non-foreach) stages of the project's dvc.yaml: shards, report, dataset_view, ...
+# The aggregate stages of the project's dvc.yaml: shards, report, dataset_view, ...
 AGGREGATES = tuple(dagrepo.aggregate_stages(dagrepo.dag_document()))
 
 
-def expected_stages(sessions: tuple[str, ...]) -> set[str]:
-    out = {f"calibrate@{CALIBRATION_ID}", *AGGREGATES}
-    for sid in sessions:
-        if sid == CALIBRATION_ID:
-            continue
-        kind = "retarget_human" if sid.startswith("human") else "retarget_robot"
-        out |= {f"ingest@{sid}", f"{kind}@{sid}", f"prepare@{sid}"}
-    return out
+def bucket_stage(bucket: str, name: str) -> str:
+    return f"pipelines/sessions/{bucket}/dvc.yaml:{name}"
+
+
+FIRST_BUCKET = tuple(bucket_stage("b0000", n) for n in ("calibrate", "ingest", "retarget", "prepare"))
 
 
 def episode_ids(repo) -> list[str]:
@@ -35,15 +32,18 @@ def episode_ids(repo) -> list[str]:
 
 def test_full_repro_builds_shards_and_report(reference):
     repo, first = reference.repo, reference.first
-    assert set(first.stages_run) == expected_stages(BASE_SESSIONS)
-    assert len(first.stages_run) == len(set(first.stages_run)) == 13 + len(AGGREGATES)
-    # Calibration before the human retargeting; every session's chain in order; aggregates last.
+    # One bucket holds the five sessions: four processes for the per-session stages, in order
+    # (calibration before retargeting), then the aggregates.
+    assert set(first.stages_run) == {*FIRST_BUCKET, *AGGREGATES}
+    assert len(first.stages_run) == len(set(first.stages_run)) == 4 + len(AGGREGATES)
     order = {name: i for i, name in enumerate(first.stages_run)}
-    assert order[f"calibrate@{CALIBRATION_ID}"] < order["retarget_human@human-0001"]
-    for sid in EXPECTED_EPISODES:
-        kind = "retarget_human" if sid.startswith("human") else "retarget_robot"
-        assert order[f"ingest@{sid}"] < order[f"{kind}@{sid}"] < order[f"prepare@{sid}"] < order["shards"]
+    calibrate, ingest, retarget, prepare = FIRST_BUCKET
+    assert order[calibrate] < order[retarget] and order[ingest] < order[retarget] < order[prepare]
+    assert order[prepare] < order["shards"]
     assert set(first.stages_run[-len(AGGREGATES) :]) == set(AGGREGATES)
+    for sid in EXPECTED_EPISODES:
+        for root in ("data/ingest", "data/retarget", "data/prepared"):
+            assert (repo / root / sid).is_dir(), (root, sid)
     assert {"shards", "report"} <= set(AGGREGATES)
 
     info = json.loads((repo / "data/dataset/meta/info.json").read_text())
@@ -76,11 +76,8 @@ def test_adding_one_session_reruns_only_its_stages_and_the_aggregates(reference,
     repo = reference.repo
     add_sessions(repo, raw_sessions, (ADDED_SESSION,))
     result = dagrepo.repro(repo, timeout=300)
-    assert result.stages_run[:3] == (
-        f"ingest@{ADDED_SESSION}",
-        f"retarget_human@{ADDED_SESSION}",
-        f"prepare@{ADDED_SESSION}",
-    )
+    # The new session fills a new bucket; the first bucket does not run again.
+    assert result.stages_run[:3] == tuple(bucket_stage("b0001", n) for n in ("ingest", "retarget", "prepare"))
     assert sorted(result.stages_run[3:]) == sorted(AGGREGATES)
     assert sorted(episode_ids(repo)) == sorted((*EXPECTED_EPISODES, ADDED_SESSION))
     clean, text = dagrepo.status_clean(repo)
