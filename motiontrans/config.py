@@ -49,10 +49,35 @@ def from_mapping(cls: type[C], data: Mapping[str, Any] | None, where: str = "") 
         raise ConfigError(f"{where or cls.__name__}: {exc}") from exc
 
 
+# Field metadata key: a field added to a config after files were written with it. While it holds
+# its default it is left out of ``to_mapping``, so checkpoints, manifests and run keys written
+# under the old defaults stay byte-identical (``from_mapping`` fills the default back in).
+ADDED_FIELD = "motiontrans_added_field"
+
+
+def added_field(default: Any = dataclasses.MISSING, *, default_factory: Any = dataclasses.MISSING) -> Any:
+    """A dataclass field that ``to_mapping`` omits while it equals its default (see ADDED_FIELD)."""
+    if default_factory is not dataclasses.MISSING:
+        return dataclasses.field(default_factory=default_factory, metadata={ADDED_FIELD: True})
+    return dataclasses.field(default=default, metadata={ADDED_FIELD: True})
+
+
+def _at_added_default(config: Any, f: dataclasses.Field) -> bool:
+    if not f.metadata.get(ADDED_FIELD):
+        return False
+    default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+    return bool(getattr(config, f.name) == default)
+
+
 def to_mapping(config: Any) -> Any:
-    """Plain YAML/JSON-able view of a config (tuples as lists, paths as strings)."""
+    """Plain YAML/JSON-able view of a config (tuples as lists, paths as strings); an
+    :func:`added_field` at its default is left out."""
     if dataclasses.is_dataclass(config) and not isinstance(config, type):
-        return {f.name: to_mapping(getattr(config, f.name)) for f in dataclasses.fields(config)}
+        return {
+            f.name: to_mapping(getattr(config, f.name))
+            for f in dataclasses.fields(config)
+            if not _at_added_default(config, f)
+        }
     if isinstance(config, tuple | list):
         return [to_mapping(v) for v in config]
     if isinstance(config, Mapping):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import FrozenInstanceError, dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -86,3 +87,19 @@ def test_load_params_reads_one_section(tmp_path: Path) -> None:
 def test_to_mapping_round_trips() -> None:
     cfg = Outer("x", inner=Inner(0.5, "position"))
     assert from_mapping(Outer, to_mapping(cfg)) == cfg
+
+
+def test_an_added_field_is_left_out_while_at_its_default() -> None:
+    from types import MappingProxyType
+
+    from motiontrans.config import added_field
+
+    @dataclass(frozen=True)
+    class Grown:
+        old: int = 1
+        new: tuple[str, ...] = added_field(())
+        table: Mapping[str, int] = added_field(default_factory=lambda: MappingProxyType({}))
+
+    assert to_mapping(Grown()) == {"old": 1}
+    assert to_mapping(Grown(new=("a",), table={"b": 2})) == {"old": 1, "new": ["a"], "table": {"b": 2}}
+    assert from_mapping(Grown, {"old": 1}) == Grown()

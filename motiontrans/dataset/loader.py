@@ -45,6 +45,7 @@ import torch
 from numpy.typing import NDArray
 from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, Sampler, SequentialSampler
 
+from motiontrans.config import added_field
 from motiontrans.dataset.chunking import ChunkingConfig
 from motiontrans.dataset.images import decode_rgb_into
 from motiontrans.dataset.imagestore import ImageStoreReader
@@ -117,6 +118,9 @@ class LoaderConfig:
     # takes its 5 or 20 robot demos a task this way.
     episodes_per_task: int = 0
     embodiments: tuple[Literal["human", "robot"], ...] = ("human", "robot")  # human-/robot-only
+    # Robot episodes of these tasks stay out (their human episodes stay in): zero-shot training on
+    # shards that also hold the few-shot robot demos of the human tasks. Finetuning resets it.
+    exclude_robot_tasks: tuple[str, ...] = added_field(())
     cotrain_alpha: float | None = 0.5  # robot share a; None: |D_h| / (|D_h| + |D_r|) in episodes
     cotrain_weighting: str = "episode_count"  # COTRAIN_WEIGHTINGS
 
@@ -236,17 +240,20 @@ class ShardDataset(Dataset):
     def _select_episodes(self) -> None:
         cfg = self.config
         known = set(self.tasks["task_name"])
-        unknown = sorted(set(cfg.tasks) - known)
-        if unknown:
-            raise ConfigError(
-                f"loader.tasks: unknown task(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})"
-            )
+        for key, names in (("tasks", cfg.tasks), ("exclude_robot_tasks", cfg.exclude_robot_tasks)):
+            unknown = sorted(set(names) - known)
+            if unknown:
+                raise ConfigError(
+                    f"loader.{key}: unknown task(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})"
+                )
         ep = self.episodes
-        keep = [
-            i
-            for i in range(len(ep["episode_index"]))
-            if ep["embodiment"][i] in cfg.embodiments and (not cfg.tasks or ep["task_name"][i] in cfg.tasks)
-        ]
+
+        def wanted(i: int) -> bool:
+            embodiment, task = ep["embodiment"][i], ep["task_name"][i]
+            held_out = embodiment == "robot" and task in cfg.exclude_robot_tasks
+            return embodiment in cfg.embodiments and (not cfg.tasks or task in cfg.tasks) and not held_out
+
+        keep = [i for i in range(len(ep["episode_index"])) if wanted(i)]
         if not keep:
             raise ConfigError("loader: the task/embodiment selection leaves no episodes")
         if cfg.episodes_per_task:

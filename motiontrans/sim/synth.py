@@ -6,7 +6,11 @@ For every task of the config, ``episodes`` sessions of the task's embodiment are
 - human tasks: takes grouped by headset mount. Each group of ``takes_per_mount`` takes starts with
   a fresh mount (``sample_mount``) and a VR -> camera calibration session recorded with it
   (``<task>-c##``); its takes (``<task>-h####``) use the *same* mount, name that calibration session,
-  and each take looks at the table from a new viewpoint.
+  and each take looks at the table from a new viewpoint;
+- ``robot_demos`` (off by default): robot teleoperation episodes of human tasks as well
+  (``<task>-r####``, recorded like a robot task's), the few-shot finetuning demos. The task's
+  scripted plan in the robot style drives them, the same plan the ``scripted`` evaluation rolls out,
+  so a task's own robot strategy serves both.
 
 Everything is seeded from (config seed, task, episode index, purpose), never from the wall clock,
 so the same config writes byte-identical files. Every session is validated after writing. The
@@ -17,14 +21,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from motiontrans.config import to_mapping
+from motiontrans.config import added_field, to_mapping
 from motiontrans.errors import ConfigError
 from motiontrans.human.hand import (
     ADULT_HAND_LENGTH_M,
@@ -44,7 +49,7 @@ from motiontrans.sim.recorders import (
     record_robot_session,
 )
 from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
-from motiontrans.sim.tasks import MECHANISM_STUDY_TASKS, TASKS, Task
+from motiontrans.sim.tasks import MECHANISM_STUDY_TASKS, TASKS, Task, TaskEmbodiment
 
 MANIFEST_NAME = "synth_manifest.json"
 MIXED_SCENES = "mixed"
@@ -75,6 +80,9 @@ class SynthConfig:
     operators: int = 4
     hand_length_m: float = ADULT_HAND_LENGTH_M  # mean, wrist crease to the middle fingertip
     hand_length_sd_m: float = ADULT_HAND_LENGTH_SD_M  # 0: every operator has the mean hand
+    # Robot demos of human tasks, {task: episodes}: the few-shot finetuning data (paper: 5 or 20 a
+    # task). Zero-shot training leaves them out (loader.exclude_robot_tasks).
+    robot_demos: Mapping[str, int] = added_field(default_factory=lambda: MappingProxyType({}))
 
     def __post_init__(self) -> None:
         unknown = [t for t in self.tasks if t not in TASKS]
@@ -84,6 +92,14 @@ class SynthConfig:
             )
         if len(set(self.tasks)) != len(self.tasks):
             raise ConfigError("synth.tasks: a task is listed twice")
+        not_human = [t for t in self.robot_demos if t not in self.tasks or TASKS.get(t).embodiment != "human"]
+        if not_human:
+            raise ConfigError(
+                f"synth.robot_demos: {', '.join(not_human)} not among the human tasks of synth.tasks "
+                "(robot tasks have robot episodes already)"
+            )
+        if any(n < 0 for n in self.robot_demos.values()):
+            raise ConfigError("synth.robot_demos: episodes must be >= 0")
         if self.scene != MIXED_SCENES and self.scene not in SCENES:
             raise ConfigError(
                 f"synth.scene: unknown scene {self.scene!r} (known: {', '.join(SCENES)}, mixed)"
@@ -170,25 +186,35 @@ def plan_sessions(config: SynthConfig) -> int:
         total += config.episodes
         if TASKS.get(name).embodiment == "human" and config.episodes:
             total += math.ceil(config.episodes / config.takes_per_mount)
+        total += config.robot_demos.get(name, 0)
     return total
 
 
+def robot_demo_slot(config: SynthConfig, index: int) -> int:
+    """Device-clock slot of a human task's robot demo ``index``: after every human slot of the task
+    (one per take and per calibration session)."""
+    groups = math.ceil(config.episodes / config.takes_per_mount)
+    return groups * (config.takes_per_mount + 1) + index
+
+
 class _Worlds:
-    """One compiled world + renderer (+ robot rig) per (scene, task), reused across episodes."""
+    """One compiled world + renderer (+ robot rig) per (scene, task, embodiment), reused across
+    episodes. The embodiment is the task's own unless given (a robot demo of a human task)."""
 
     def __init__(self, intrinsics: CameraIntrinsics) -> None:
         self.intrinsics = intrinsics
-        self._cache: dict[tuple[str, str], tuple[Any, Any, Any]] = {}
+        self._cache: dict[tuple[str, str, str], tuple[Any, Any, Any]] = {}
 
-    def get(self, scene_name: str, task: Task):
-        key = (scene_name, task.name)
+    def get(self, scene_name: str, task: Task, embodiment: TaskEmbodiment | None = None):
+        embodiment = embodiment or task.embodiment
+        key = (scene_name, task.name, embodiment)
         if key not in self._cache:
             from motiontrans.sim.render import EgoRenderer
             from motiontrans.sim.robot_demo import RobotRig
             from motiontrans.sim.world import World
 
-            world = World(SCENES.get(scene_name), task.props, task.embodiment, self.intrinsics)
-            rig = RobotRig(world) if task.embodiment == "robot" else None
+            world = World(SCENES.get(scene_name), task.props, embodiment, self.intrinsics)
+            rig = RobotRig(world) if embodiment == "robot" else None
             self._cache[key] = (world, EgoRenderer(world), rig)
         return self._cache[key]
 
@@ -312,6 +338,12 @@ def synth(
                 summary.first_rgb = None
                 result.sessions.append(summary)
                 bar.update(1)
+            for index in range(config.robot_demos.get(name, 0)):
+                summary = _record_robot_demo(config, out, worlds, recorder, task, index, base_ns)
+                _validate(summary.path)
+                summary.first_rgb = None
+                result.sessions.append(summary)
+                bar.update(1)
     finally:
         bar.close()
         worlds.close()
@@ -321,17 +353,49 @@ def synth(
     return result
 
 
+def _record_robot_demo(
+    config: SynthConfig,
+    out: Path,
+    worlds: _Worlds,
+    recorder: RecorderConfig,
+    task: Task,
+    index: int,
+    base_ns: int,
+) -> SessionSummary:
+    """Robot demo ``index`` of a human task: its own seeds ("robot" in every draw), so the human
+    takes of the task are the same with or without it."""
+    session_id = f"{task.name}-r{index:04d}"
+    scene = _scene_for(config, task.name, "robot", index)
+    world, renderer, rig = worlds.get(scene, task, "robot")
+    return record_robot_session(
+        out / f"{session_id}.mcap",
+        world=world,
+        rig=rig,
+        renderer=renderer,
+        task=task,
+        rng=episode_rng(config.seed, task.name, "robot", index),
+        session_id=session_id,
+        config=recorder,
+        start_ns=base_ns + robot_demo_slot(config, index) * SESSION_SLOT_S * SECONDS_NS,
+        abandon=False,
+        distractor_share=config.distractor_share,
+    )
+
+
 def manifest(config: SynthConfig, result: SynthResult) -> dict[str, Any]:
     sessions = sorted((s.as_dict() for s in result.sessions), key=lambda d: d["session_id"])
     per_task: dict[str, dict[str, float]] = {}
     for name in config.tasks:
-        mine = [s for s in result.sessions if s.task == name]
-        if mine:
-            per_task[name] = {
-                "sessions": len(mine),
-                "success_rate": sum(s.success for s in mine) / len(mine),
-                "mean_score": sum(s.score for s in mine) / len(mine),
-            }
+        task = TASKS.get(name)
+        mine = [s for s in result.sessions if s.task == name and s.kind == task.embodiment]
+        demos = [s for s in result.sessions if s.task == name and s.kind != task.embodiment]
+        for key, group in ((name, mine), (f"{name}/robot_demos", demos)):
+            if group:
+                per_task[key] = {
+                    "sessions": len(group),
+                    "success_rate": sum(s.success for s in group) / len(group),
+                    "mean_score": sum(s.score for s in group) / len(group),
+                }
     return {
         "config": to_mapping(config),
         "sessions": sessions,

@@ -106,6 +106,7 @@ def plan_finetune(
         tasks=tuple(config.tasks),
         embodiments=("robot",),
         episodes_per_task=config.shots,
+        exclude_robot_tasks=(),  # pretraining held these demos out; finetuning is what they are for
     )
     image_transform = _from_checkpoint(ImageTransform, meta, "image_transform", path)
     weights_path = checkpoint_dir / EMA_WEIGHTS_FILE

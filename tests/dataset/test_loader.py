@@ -218,3 +218,25 @@ def test_other_format_versions_are_refused(shards: Path) -> None:
     (shards / "meta/info.json").write_text(json.dumps(info))
     with pytest.raises(SessionError, match="expected motiontrans-shards v1"):
         ShardDataset(shards)
+
+
+def test_robot_episodes_of_excluded_tasks_stay_out(shards: Path) -> None:
+    # r-b is the one robot episode of pick_cup (8 samples of 71); the human pick_cup takes stay in
+    ds = ShardDataset(shards, LoaderConfig(exclude_robot_tasks=("pick_cup",)))
+    episodes = pq.read_table(shards / "meta/episodes.parquet").to_pydict()
+    kept = {episodes["session_id"][i] for i in ds.selected_episodes.tolist()}
+    assert kept == {"h-a", "h-b", "h-c", "r-a"} and len(ds) == 71 - 8
+    with pytest.raises(ConfigError, match=r"loader\.exclude_robot_tasks: unknown task\(s\) fold_towel"):
+        ShardDataset(shards, LoaderConfig(exclude_robot_tasks=("fold_towel",)))
+    with pytest.raises(ConfigError, match="no episodes"):
+        ShardDataset(
+            shards, LoaderConfig(embodiments=("robot",), exclude_robot_tasks=("pick_cup", "place_box"))
+        )
+
+
+def test_the_exclusion_is_left_out_of_mappings_at_its_default() -> None:
+    from motiontrans.config import to_mapping
+
+    assert "exclude_robot_tasks" not in to_mapping(LoaderConfig())  # checkpoints stay byte-identical
+    assert to_mapping(LoaderConfig(exclude_robot_tasks=("a",)))["exclude_robot_tasks"] == ["a"]
+    assert from_mapping(LoaderConfig, to_mapping(LoaderConfig()), where="loader") == LoaderConfig()

@@ -196,3 +196,26 @@ def test_operator_hand_length_distribution() -> None:
     assert operator_hand_length(np.random.default_rng(0), 0.19, 0.0) == 0.19
     with pytest.raises(ConfigError, match="hand_length"):
         SynthConfig(hand_length_m=0.12)
+
+
+def test_robot_demos_of_a_human_task_leave_its_human_takes_unchanged(tmp_path) -> None:
+    from motiontrans.config import to_mapping
+
+    base = SynthConfig(tasks=("press_stapler",), episodes=1, **TINY)
+    with_demos = SynthConfig(tasks=("press_stapler",), episodes=1, robot_demos={"press_stapler": 1}, **TINY)
+    synth(base, tmp_path / "plain")
+    demos = synth(with_demos, tmp_path / "demos")
+    assert [(s.session_id, s.kind) for s in demos.sessions] == [
+        ("press_stapler-h0000", "human"),
+        ("press_stapler-r0000", "robot"),
+    ]
+    assert plan_sessions(with_demos) == len(list((tmp_path / "demos").glob("*.mcap"))) == 3
+    assert read_session(tmp_path / "demos" / "press_stapler-r0000.mcap").meta.session_kind == "robot"
+    for name in ("press_stapler-h0000.mcap", "press_stapler-c00.mcap"):
+        assert (tmp_path / "plain" / name).read_bytes() == (tmp_path / "demos" / name).read_bytes()
+    manifest = json.loads((tmp_path / "demos" / MANIFEST_NAME).read_text())
+    assert manifest["tasks"]["press_stapler/robot_demos"]["sessions"] == 1
+    assert "robot_demos" not in to_mapping(base)  # the default manifest stays byte-identical
+    assert "robot_demos" not in json.loads((tmp_path / "plain" / MANIFEST_NAME).read_text())["config"]
+    with pytest.raises(ConfigError, match="robot_demos: press_mouse not among the human tasks"):
+        SynthConfig(tasks=("press_mouse",), robot_demos={"press_mouse": 1})

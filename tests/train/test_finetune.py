@@ -87,3 +87,12 @@ def test_a_finetune_resumes_to_the_same_weights(
     assert done is not None and done.resumed_from == 1
     a, b = load_tensors(tmp_path / "whole" / WEIGHTS_FILE), load_tensors(tmp_path / "cut" / WEIGHTS_FILE)
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_finetuning_takes_the_demos_that_pretraining_held_out(colour_shards: Path, tmp_path: Path) -> None:
+    held_out = LoaderConfig(exclude_robot_tasks=("place_box",))
+    out = tmp_path / "zero_shot"
+    train(colour_shards, out, QUICK, held_out, SMALL.transform(), tmp_path / "z.state", progress=False)
+    assert json.loads((out / METADATA_FILE).read_text())["loader"]["exclude_robot_tasks"] == ["place_box"]
+    plan = plan_finetune(out, colour_shards, FEW)
+    assert plan.loader.exclude_robot_tasks == () and plan.loader.tasks == ("place_box",)

@@ -1,0 +1,62 @@
+"""``findings-queue --dry-run`` and ``findings-table`` as commands."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+import yaml
+from typer.testing import CliRunner
+
+from commands import findings_queue, findings_table
+from motiontrans.findings.experiments import PAPER_SIM, experiment, queue_command, shell_line
+from tests.findings.factories import write_set
+from tests.findings.test_results import figures
+
+
+def _app() -> typer.Typer:
+    """The two commands alone (commands.cli would import every stage: torch, mujoco)."""
+    app = typer.Typer()
+    app.callback()(lambda: None)  # a command group, as in commands.cli
+    findings_queue.register(app)
+    findings_table.register(app)
+    return app
+
+
+def test_queue_dry_run_prints_the_commands(tmp_path: Path) -> None:
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"synth": {k.split(".")[1]: v for k, v in PAPER_SIM.data}}))
+    args = ["findings-queue", "--dry-run", "--rows", "bucket-h,bucket-all", "--seeds", "0,1", "--params"]
+    result = CliRunner().invoke(_app(), [*args, str(params)])
+    assert result.exit_code == 0, result.output
+    expected = [
+        shell_line(queue_command(experiment(name), seed))
+        for seed in (0, 1)
+        for name in ("zero-shot", "bucket-h")
+    ]
+    assert result.stdout.splitlines() == expected
+
+
+def test_queue_refuses_a_baseline_without_the_preset(tmp_path: Path) -> None:
+    params = tmp_path / "params.yaml"
+    params.write_text("synth: {episodes: 2}\n")
+    result = CliRunner().invoke(_app(), ["findings-queue", "--params", str(params), "--repo", str(tmp_path)])
+    assert result.exit_code == 2 and "not a paper-sim baseline (synth.tasks is not set" in result.stderr
+    assert result.stdout == ""
+
+
+def test_table_command_writes_the_table_or_names_the_missing_run(tmp_path: Path) -> None:
+    runs = write_set(tmp_path / "runs", figures)
+    out, plot = tmp_path / "results.md", tmp_path / "results.png"
+    result = CliRunner().invoke(
+        _app(), ["findings-table", "--from-dir", str(runs), "--out", str(out), "--plot", str(plot)]
+    )
+    assert result.exit_code == 0, result.output
+    assert out.read_text() == result.stdout and plot.read_bytes()[:4] == b"\x89PNG"
+    (runs / "scratch-20-s2/data/evaluate/finetuned/metrics.json").unlink()
+    failed = CliRunner().invoke(_app(), ["findings-table", "--from-dir", str(runs), "--out", str(out)])
+    assert failed.exit_code == 2
+    assert failed.stderr.strip().splitlines() == [
+        "error: findings-table: experiment scratch-20-s2 has no data/evaluate/finetuned/metrics.json "
+        "(not run, failed, or named otherwise)"
+    ]
