@@ -42,6 +42,7 @@ def register(app: typer.Typer) -> None:
             PAPER_SIM,
             baseline_mismatches,
             experiments_for_rows,
+            missing_keys,
             preset_yaml,
             queue_commands,
             shell_line,
@@ -52,12 +53,13 @@ def register(app: typer.Typer) -> None:
             typer.echo(preset_yaml(PAPER_SIM), nl=False)
             return
         try:
-            commands = queue_commands(experiments_for_rows(parse_list(rows)), parse_seeds(seeds), PAPER_SIM)
+            chosen = experiments_for_rows(parse_list(rows))
+            commands = queue_commands(chosen, parse_seeds(seeds), PAPER_SIM)
             try:
                 baseline = yaml.safe_load(params.read_text()) or {}
             except FileNotFoundError:
                 raise ConfigError(f"{params}: params file not found") from None
-            mismatches = baseline_mismatches(baseline, PAPER_SIM)
+            mismatches = baseline_mismatches(baseline, PAPER_SIM) + missing_keys(baseline, chosen, PAPER_SIM)
             if mismatches and not dry_run:
                 raise ConfigError(
                     f"{params}: not a {PAPER_SIM.name} baseline ({'; '.join(mismatches)}): set the data "

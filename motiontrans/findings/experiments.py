@@ -395,6 +395,19 @@ def baseline_mismatches(params: Mapping[str, Any], preset: Preset = PAPER_SIM) -
     return problems
 
 
+def missing_keys(
+    params: Mapping[str, Any], experiments: Sequence[Experiment], preset: Preset = PAPER_SIM
+) -> list[str]:
+    """The ``-S`` keys of these runs that the baseline params.yaml lacks: DVC applies ``-S`` as a
+    Hydra override of an existing key, and refuses a key that is not there."""
+    keys = dict.fromkeys(key for exp in experiments for key, _ in run_overrides(exp, SEEDS[0], preset))
+    return [
+        f"{key} is not in params.yaml (dvc exp run -S overrides existing keys only)"
+        for key in keys
+        if key.partition(".")[2] not in (params.get(key.partition(".")[0]) or {})
+    ]
+
+
 def _plain(value: Any) -> Any:
     if isinstance(value, Mapping):
         return {str(k): _plain(v) for k, v in value.items()}

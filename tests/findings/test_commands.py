@@ -25,7 +25,10 @@ def _app() -> typer.Typer:
 
 def test_queue_dry_run_prints_the_commands(tmp_path: Path) -> None:
     params = tmp_path / "params.yaml"
-    params.write_text(yaml.safe_dump({"synth": {k.split(".")[1]: v for k, v in PAPER_SIM.data}}))
+    baseline = yaml.safe_load((Path(__file__).parents[2] / "params.yaml").read_text())
+    baseline["synth"].update({k.split(".")[1]: v for k, v in PAPER_SIM.data})
+    baseline["loader"]["exclude_robot_tasks"] = []  # a key the lead adds to params.yaml
+    params.write_text(yaml.safe_dump(baseline))
     args = ["findings-queue", "--dry-run", "--rows", "bucket-h,bucket-all", "--seeds", "0,1", "--params"]
     result = CliRunner().invoke(_app(), [*args, str(params)])
     assert result.exit_code == 0, result.output
@@ -34,7 +37,7 @@ def test_queue_dry_run_prints_the_commands(tmp_path: Path) -> None:
         for seed in (0, 1)
         for name in ("zero-shot", "bucket-h")
     ]
-    assert result.stdout.splitlines() == expected
+    assert result.stdout.splitlines() == expected and result.stderr == ""
 
 
 def test_queue_refuses_a_baseline_without_the_preset(tmp_path: Path) -> None:

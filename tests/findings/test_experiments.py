@@ -13,6 +13,7 @@ from motiontrans.findings.experiments import (
     baseline_mismatches,
     experiment,
     experiments_for_rows,
+    missing_keys,
     queue_command,
     queue_commands,
     yaml_value,
@@ -72,3 +73,15 @@ def test_the_baseline_must_hold_the_data_preset() -> None:
         "synth.robot_demos is not set, paper-sim needs "
         "{bread_bucket: 20, banana_plate: 20, toy_bear_box: 20, press_stapler: 20, close_laptop: 20}",
     ]
+
+
+def test_every_override_key_must_exist_in_the_baseline() -> None:
+    baseline = {"loader": {"tasks": []}, "evaluate": {"tasks": [], "arrangements": 3}, "train": {}}
+    lines = missing_keys(baseline, [experiment("bucket-h")])
+    assert (
+        lines[0]
+        == "loader.exclude_robot_tasks is not in params.yaml (dvc exp run -S overrides existing keys only)"
+    )
+    assert not any(
+        line.startswith(("loader.tasks ", "evaluate.tasks ", "evaluate.arrangements ")) for line in lines
+    )
