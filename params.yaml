@@ -28,6 +28,7 @@ synth:                              # the embedded default: simulated sessions (
   operators: 4                      # simulated operators, one per human mount group (drawn)
   hand_length_m: 0.1815             # their hand length: N(mean, sd) clipped to +-2 sd, per (seed, operator);
   hand_length_sd_m: 0.0121          # adult anthropometry (motiontrans/human/hand.py cites the source)
+  robot_demos: {}                   # {human task: n}: robot demos of human tasks (few-shot finetuning data)
 
 calibrate:                          # VR headset -> camera (ChArUco + anchor block)
   min_frames: 3                     # board must be found in at least this many frames
@@ -119,6 +120,7 @@ loader:                             # the training view (and, later, the trainin
   stats_source: shards              # shards | selection (recompute over the chosen episodes)
   tasks: []                         # train on these tasks only (empty: all)
   episodes_per_task: 0              # the first N selected episodes of each task (0: all)
+  exclude_robot_tasks: []           # robot episodes of these tasks stay out (zero-shot); finetuning resets it
   embodiments: [human, robot]       # [human] / [robot]: human-only / robot-only
   cotrain_alpha: 0.5                # robot share a; null: |D_h| / (|D_h| + |D_r|)
   cotrain_weighting: episode_count  # episode_count (reference) | episode_spread | uniform

@@ -177,6 +177,7 @@ def test_a_violation_names_its_file_and_line(tmp_path, path, source, expected):
 DVC_FILES = (
     "dvc.yaml",
     "exports/dvc.yaml",
+    "experiments/dvc.yaml",
     *sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / PIPELINES_DIR).glob("*/dvc.yaml")),
 )
 

@@ -50,8 +50,11 @@ class Evaluation:
 
 EVALUATIONS: Registry[Evaluation] = Registry("findings evaluation")
 EVALUATIONS.add("default", Evaluation("evaluate", "data/evaluate/default/metrics.json"))
-# The finetuned policy's evaluation: a dvc.yaml stage still to add (see the findings report).
-EVALUATIONS.add("finetuned", Evaluation("evaluate_finetuned", "data/evaluate/finetuned/metrics.json"))
+# The finetuned policy's evaluation lives outside the default target (experiments/dvc.yaml).
+EVALUATIONS.add(
+    "finetuned",
+    Evaluation("experiments/dvc.yaml:evaluate_finetuned", "data/evaluate/finetuned/metrics.json"),
+)
 
 Override = tuple[str, Any]  # ("section.key", value): one ``-S section.key=value``
 

@@ -46,7 +46,7 @@ def test_the_queue_command_of_one_run() -> None:
     assert argv[-1] == "evaluate"
     few = queue_command(experiment("scratch-20"), 0)
     assert "finetune.from_scratch=true" in few and "finetune.shots=20" in few
-    assert few[-1] == "evaluate_finetuned"
+    assert few[-1] == "experiments/dvc.yaml:evaluate_finetuned"
 
 
 def test_the_set_is_seed_major_and_rows_select_their_experiments() -> None:

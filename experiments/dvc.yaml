@@ -1,0 +1,67 @@
+# Stages outside the default target, for experiments (the paper-sim findings set,
+# motiontrans/findings): a plain `dvc repro` in the repository root does not run them. Run one with
+# `dvc repro experiments/dvc.yaml:evaluate_finetuned`; DVC still sees the whole graph, so a stale
+# finetuned policy is rebuilt first. wdir: .. makes every path relative to the repository root.
+stages:
+  # The few-shot finetuned policy (stage finetune) in simulation, like `evaluate` does the default.
+  evaluate_finetuned:
+    wdir: ..
+    cmd: >-
+      motiontrans evaluate --model data/models/finetuned --replayable data/evaluate/replay/metrics.json
+      --out data/evaluate/finetuned --params params.yaml
+    deps:
+      - data/models/finetuned/ema.safetensors
+      - data/models/finetuned/policy.json
+      - data/evaluate/replay/metrics.json
+      - motiontrans/sim
+      - motiontrans/evaluate
+      - motiontrans/policy
+      - motiontrans/robots
+      - motiontrans/human
+      - motiontrans/calibration
+      - motiontrans/recording
+      - motiontrans/dataset/__init__.py
+      - motiontrans/dataset/chunking.py
+      - motiontrans/dataset/images.py
+      - motiontrans/dataset/imagestore.py
+      - motiontrans/dataset/loader.py
+      - motiontrans/dataset/normalize.py
+      - motiontrans/dataset/poses.py
+      - motiontrans/dataset/schema.py
+      - motiontrans/dataset/stats.py
+      - motiontrans/config.py
+      - motiontrans/errors.py
+      - motiontrans/geometry.py
+      - motiontrans/interim.py
+      - motiontrans/io.py
+      - motiontrans/mjcf_xml.py
+      - motiontrans/registry.py
+      - motiontrans/workspace.py
+      - motiontrans/deploy/__init__.py
+      - motiontrans/deploy/client.py
+      - motiontrans/deploy/executor.py
+      - motiontrans/deploy/loop.py
+      - motiontrans/deploy/protocol.py
+      - motiontrans/deploy/robot.py
+      - motiontrans/deploy/safety.py
+      - motiontrans/deploy/serve_process.py
+      - motiontrans/deploy/server.py
+      - motiontrans/deploy/session.py
+      - motiontrans/deploy/wire.py
+      - commands/cli.py
+      - commands/serve_policy.py
+      - stages/evaluate.py
+      - stages/common.py
+    params:
+      - evaluate
+    outs:
+      - data/evaluate/finetuned/rollouts
+      - data/evaluate/finetuned/rollouts.parquet
+      - data/evaluate/finetuned/table.md
+      - data/evaluate/finetuned/contact_sheet.png
+    metrics:
+      - data/evaluate/finetuned/metrics.json:
+          cache: true
+    plots:
+      - data/evaluate/finetuned/tasks.png:
+          cache: true
