@@ -11,9 +11,10 @@ index writer; no transform logic lives here. One run, under the ingestion lock:
 3. admit, calibration sessions first: good -> ``data/raw/sessions/<id>.mcap`` (never overwritten),
    bad -> quarantine with ``<name>.reason.json``; human sessions whose calibration has not arrived
    stay in the inbox; only then is the inbox copy deleted (task with retries);
-4. rewrite ``sessions.yaml``, ``dvc add`` the ingested store (DVC repos), run the rebuild
-   (``dvc repro`` by default; task with retries), commit ``sessions.yaml`` + ``dvc.lock`` (+ the
-   store's ``.dvc`` pointer) when they changed, and ``dvc push`` when a default remote is set.
+4. rewrite ``sessions.yaml`` (and the session buckets' pipelines: the new sessions get a bucket
+   of their own), ``dvc add`` the ingested store (DVC repos), run the rebuild (``dvc repro`` by
+   default; task with retries), commit ``sessions.yaml`` + ``dvc.lock`` + ``pipelines/sessions/``
+   (+ the store's ``.dvc`` pointer) when they changed, and ``dvc push`` when a default remote is set.
 
 Step 4 runs whenever step 3 may have changed the store (a "pending" marker is written before the
 first admission and cleared after step 4), so a run killed anywhere is finished by the next one.
@@ -30,6 +31,7 @@ from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 
 from motiontrans import store as st
+from motiontrans.buckets import PIPELINES_DIR
 from motiontrans import vcs
 from motiontrans.recovery import RepoBusyError
 
@@ -320,6 +322,8 @@ def _publish(config: IngestFlowConfig, layout: st.StoreLayout, summary: dict[str
     summary["index"] = update_index(layout)
     dvc_repo = vcs.is_dvc_repo(layout.repo)
     paths = [layout.rel(layout.index), "dvc.lock"]
+    if (layout.repo / PIPELINES_DIR).is_dir():  # the session buckets' pipelines and their locks
+        paths.append(PIPELINES_DIR)
     retry_delay_s = config.retry_delay_s
     if config.track_raw and dvc_repo and any(layout.store.glob(f"*{st.SESSION_SUFFIX}")):
         paths += track_raw_store(layout)
