@@ -1,9 +1,11 @@
 """Stage ``shards`` (aggregate): all prepared episodes -> the training shards + statistics.
 
 Concatenates the prepared episodes in (embodiment, task, session_id) order, copies their JPEG bytes
-into the sharded image store (no decoding), writes the Parquet tables, ``meta/info.json`` and
-``meta/stats.json``. Adding one session re-runs ``prepare`` for it alone and this cheap copy.
-Params section ``shards`` maps onto :class:`ShardsConfig`.
+into per-episode image arrays (no decoding), writes the Parquet tables, ``meta/info.json`` and
+``meta/stats.json``. Over an existing ``--out`` it is incremental (the DVC stage is ``persist``):
+only new episodes' image arrays and statistic sums are written, the episodes gone are deleted, the
+metadata is rewritten (``motiontrans.dataset.shards``). Params section ``shards`` maps onto
+:class:`ShardsConfig`.
 """
 
 from __future__ import annotations

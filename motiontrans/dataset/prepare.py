@@ -10,6 +10,7 @@ same raw frame share its encoded bytes. A frame that does not decode rejects the
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 from collections.abc import Mapping
@@ -407,7 +408,19 @@ def write_prepared(episode: PreparedEpisode, out_dir: Path) -> None:
         pq.write_table(episode.frames, tmp / PREPARED_FRAMES_FILE, **PARQUET_OPTIONS)
         # JPEG bytes do not compress: store them plainly, one row group of whole images.
         pq.write_table(images, tmp / PREPARED_IMAGES_FILE, compression="none", write_statistics=False)
+        # The tables' digests: the shards' content keys, so they need not read every episode's
+        # JPEGs again on each run to know which episodes they already hold.
+        digests = {
+            "frames_sha256": file_sha256(tmp / PREPARED_FRAMES_FILE),
+            "images_sha256": file_sha256(tmp / PREPARED_IMAGES_FILE),
+        }
+        episode.meta.update(digests)  # the caller's episode then says what episode.json says
         write_json_atomic(tmp / PREPARED_EPISODE_FILE, episode.meta)
+
+
+def file_sha256(path: Path) -> str:
+    with open(path, "rb") as handle:
+        return hashlib.file_digest(handle, "sha256").hexdigest()
 
 
 def read_prepared_meta(episode_dir: Path) -> dict[str, Any]:

@@ -1,28 +1,50 @@
-"""The policy dataset format (version 1), declared once: files, tables, columns, dtypes, shapes.
+"""The policy dataset format (version 2), declared once: files, tables, columns, dtypes, shapes.
 
-Two artifacts, each a directory written atomically:
+Two artifacts:
 
-Prepared episode (output of the per-session ``prepare`` stage)::
+Prepared episode (output of the per-session ``prepare`` stage, written atomically)::
 
     <prepared>/<session_id>/
         episode.json     session facts + how it was prepared (PREPARED_EPISODE_KEYS)
         frames.parquet   one row per policy step (PREPARED_FRAMES_SCHEMA)
         images.parquet   the step's 224x224 JPEG (PREPARED_IMAGES_SCHEMA)
 
-Shards (output of the aggregate ``shards`` stage)::
+Shards (output of the aggregate ``shards`` stage, updated in place, see below)::
 
     <shards>/
         meta/info.json         format version, fps, features (dtype/shape/names), totals, layout
         meta/stats.json        statistics of state, proprio and actions (unified + per embodiment)
         meta/episodes.parquet  one row per episode (EPISODES_SCHEMA)
         meta/tasks.parquet     one row per task (TASKS_SCHEMA)
+        meta/episode_stats/<stats_key>.json   one episode's mergeable sums (EPISODE_STATS_DIR)
         data/frames.parquet    one row per frame, time-major (FRAMES_SCHEMA)
-        images.zarr/           zarr v3 group in Diffusion Policy ReplayBuffer layout:
-            data/rgb           (N,) variable-length bytes, one JPEG a chunk, sharded
-            meta/episode_ends  (E,) int64, cumulative episode ends
+        images.zarr/           zarr v3 group of per-episode arrays (``imagestore``):
+            zarr.json          the episode arrays in episode order (attribute ``episodes``)
+            <images_key>/      one episode's frames: (length,) variable-length bytes, one JPEG each
 
-Row ``i`` of ``data/frames.parquet`` and element ``i`` of ``images.zarr/data/rgb`` are the same
-frame; ``index`` is that global row number. ``docs/dataset-format.md`` explains the choices.
+Row ``i`` of ``data/frames.parquet`` is global frame ``i`` of the image store (element
+``i - dataset_from_index`` of its episode's array); ``index`` is that global row number.
+``docs/dataset-format.md`` explains the choices.
+
+Incremental updates (format 2). The per-episode files are content addressed: ``images_key`` hashes
+the prepared ``images.parquet`` digest (``images_sha256`` in episode.json), the image layout
+parameters and the writer's code; ``stats_key`` hashes the prepared ``frames.parquet`` digest
+(``frames_sha256``), the chunking window and the statistics code. A rerun over an existing shard
+folder writes only the per-episode files whose key is new, deletes those no episode names any
+more, and rewrites the rest (the tables, ``stats.json``, the group's ``zarr.json``, ``info.json``
+last), each file atomically. ``data/frames.parquet`` names its episodes' ``stats_key`` and lengths
+in its file metadata (FRAMES_EPISODES_METADATA), so a rerun takes the rows of unchanged episodes
+from it instead of reading their prepared tables again. The folder's content is a function
+of the set of prepared episodes: one build or many, in any order, give the same bytes.
+
+Prepared version history: 1: first. 2: ``episode.json`` carries ``frames_sha256`` and
+``images_sha256``, the digests of the two tables (the shards' content keys build on them).
+
+Shards version history: 1: one global image array (``images.zarr/data/rgb``) + ``meta/episode_ends``,
+rewritten whole on every run, stats.json with quantiles. 2: per-episode image arrays and
+per-episode statistic sums under content keys, ``images_key`` / ``stats_key`` columns in
+``meta/episodes.parquet``; stats.json holds only mergeable statistics (count, mean, std, min, max:
+no quantiles, see ``stats``).
 """
 
 from __future__ import annotations
@@ -31,8 +53,8 @@ import pyarrow as pa
 
 from motiontrans.interim import HAND_JOINT_ORDER
 
-DATASET_FORMAT_VERSION = 1
-PREPARED_FORMAT_VERSION = 1
+DATASET_FORMAT_VERSION = 2
+PREPARED_FORMAT_VERSION = 2
 DATASET_FORMAT_NAME = "motiontrans-shards"
 
 # Embodiment codes used by the loader (``embodiment`` tensor) and by stats keys.
@@ -50,8 +72,9 @@ EPISODES_FILE = "meta/episodes.parquet"
 TASKS_FILE = "meta/tasks.parquet"
 FRAMES_FILE = "data/frames.parquet"
 IMAGES_STORE = "images.zarr"
-IMAGES_ARRAY = "data/rgb"  # inside IMAGES_STORE
-EPISODE_ENDS_ARRAY = "meta/episode_ends"  # inside IMAGES_STORE
+EPISODE_STATS_DIR = "meta/episode_stats"  # <stats_key>.json per distinct episode
+# data/frames.parquet file metadata key: JSON [[stats_key, length], ...] in episode order.
+FRAMES_EPISODES_METADATA = "motiontrans_episode_rows"
 
 # State = wrist pose in the camera frame (position 3 + rot6d 6, first two rotation ROWS) + hand 6.
 POSITION_NAMES: tuple[str, ...] = ("x", "y", "z")
@@ -63,7 +86,8 @@ POSITION_SLICE = slice(0, 3)
 ROT6D_SLICE = slice(3, 9)
 HAND_SLICE = slice(9, 15)
 
-# Quantiles stored in stats.json (the LeRobot v3 set).
+# Quantiles of the LeRobot v3 set. The shards' stats.json no longer has them (format 2: they do
+# not merge from per-episode sums); the LeRobot export computes them over what it exports.
 STATS_QUANTILES: tuple[float, ...] = (0.01, 0.10, 0.50, 0.90, 0.99)
 
 
@@ -116,6 +140,8 @@ PREPARED_EPISODE_KEYS: tuple[str, ...] = (
     "raw",
     "crop_box",
     "quality",
+    "frames_sha256",  # sha256 of frames.parquet's bytes (version 2)
+    "images_sha256",  # sha256 of images.parquet's bytes (version 2)
 )
 
 FRAMES_SCHEMA = pa.schema(
@@ -163,6 +189,8 @@ EPISODES_SCHEMA = pa.schema(
         pa.field("retarget_residual_max", pa.float64(), nullable=False),
         pa.field("distinct_images", pa.int64(), nullable=False),  # raw frames actually shown
         pa.field("quality_json", pa.string(), nullable=False),  # ingest + retarget facts, canonical JSON
+        pa.field("images_key", pa.string(), nullable=False),  # images.zarr/<images_key>: its frames
+        pa.field("stats_key", pa.string(), nullable=False),  # EPISODE_STATS_DIR/<stats_key>.json
     ],
     metadata=_meta(DATASET_FORMAT_VERSION),
 )

@@ -2,13 +2,22 @@
 
 Every statistic is per dimension (15, ``schema.STATE_NAMES``) and pooled over the steps of the
 window (all T_P history steps, all T_A chunk steps). Padded steps (outside the episode) are left
-out: they are copies of edge frames and would over-weight episode ends. Quantiles are exact
-(``numpy.quantile``, linear), computed in float64 on all values; the memory this takes is about
-``frames * T_A * 15 * 8`` bytes per scope (~1 GB for the paper's 3,213 demos).
+out: they are copies of edge frames and would over-weight episode ends.
+
+Statistics merge from per-episode sums (:func:`episode_sums`, stored by the shards under
+``meta/episode_stats/``, computed once per episode): count, sum, the sum of squared deviations from
+the episode's own mean (``m2``, the numerically stable form of the sum of squares), min, max.
+:func:`merge_sums` pools them exactly and independently of the episodes' order: ``mean`` =
+fsum(sums) / count and ``M2`` = fsum over episodes of ``m2_e + n_e (mean_e - mean)^2`` (Chan et
+al.'s pairwise update, with every term depending only on its episode and the pooled mean, and
+``math.fsum`` exactly rounded whatever the order); ``std`` = sqrt(M2 / count) (population).
+Quantiles do not merge from sums, so stats.json has none (format 2; the normalisers use min/max or
+mean/std, and the LeRobot export computes its quantiles with :func:`summarize` over its values).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -67,48 +76,89 @@ def episode_feature_values(
     }
 
 
+EpisodeSums = dict[str, dict[str, Any]]  # feature name -> count, sum, m2, min, max (15 each)
+
+
+def episode_sums(T: FloatArray, hand: FloatArray, chunking: ChunkingConfig) -> EpisodeSums:
+    """One episode's mergeable sums for every STATS_FEATURES entry with at least one value."""
+    out: EpisodeSums = {}
+    for name, values in episode_feature_values(T, hand, chunking).items():
+        if not len(values):
+            continue
+        total = values.sum(axis=0)
+        mean = total / len(values)
+        out[name] = {
+            "count": len(values),
+            "sum": total.tolist(),
+            "m2": ((values - mean) ** 2).sum(axis=0).tolist(),
+            "min": values.min(axis=0).tolist(),
+            "max": values.max(axis=0).tolist(),
+        }
+    return out
+
+
+def _merge(parts: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    counts = [int(p["count"]) for p in parts]
+    n = sum(counts)
+    sums = np.asarray([p["sum"] for p in parts], dtype=np.float64)
+    mean = np.array([math.fsum(column) for column in sums.T]) / n
+    local_mean = sums / np.asarray(counts, dtype=np.float64)[:, None]
+    terms = (
+        np.asarray([p["m2"] for p in parts], dtype=np.float64)
+        + np.asarray(counts)[:, None] * (local_mean - mean) ** 2
+    )
+    m2 = np.array([math.fsum(column) for column in terms.T])
+    return {
+        "count": n,
+        "mean": mean.tolist(),
+        "std": np.sqrt(np.maximum(m2, 0.0) / n).tolist(),
+        "min": np.min([p["min"] for p in parts], axis=0).tolist(),
+        "max": np.max([p["max"] for p in parts], axis=0).tolist(),
+    }
+
+
+def merge_sums(episodes: Sequence[tuple[str, EpisodeSums]], chunking: ChunkingConfig) -> dict[str, Any]:
+    """stats.json content from (embodiment, episode_sums) pairs: ``features[name][scope]`` for
+    scope in unified + each embodiment present; the same for any order of ``episodes``."""
+    features: dict[str, dict[str, Any]] = {}
+    for name in STATS_FEATURES:
+        features[name] = {}
+        everyone = [sums[name] for _, sums in episodes if name in sums]
+        if everyone:
+            features[name]["unified"] = _merge(everyone)
+        for e in EMBODIMENTS:
+            parts = [sums[name] for emb, sums in episodes if emb == e and name in sums]
+            if parts:
+                features[name][e] = _merge(parts)
+    return {
+        "proprio_horizon": chunking.proprio_horizon,
+        "action_horizon": chunking.action_horizon,
+        "action_start": chunking.action_start,
+        "merged_from": "per-episode sums (count, sum, m2, min, max)",
+        "features": features,
+        "descriptions": dict(STATS_FEATURES),
+    }
+
+
 def compute_stats(
     T: FloatArray,
     hand: FloatArray,
     episode_ends: NDArray[np.int64],
     episode_embodiments: Sequence[str],
     chunking: ChunkingConfig,
-    *,
-    quantiles: Sequence[float] = STATS_QUANTILES,
 ) -> dict[str, Any]:
-    """stats.json content: ``features[name][scope]`` for scope in unified + each embodiment present."""
-    per_scope: dict[str, dict[str, list[FloatArray]]] = {
-        e: {name: [] for name in STATS_FEATURES} for e in EMBODIMENTS
-    }
+    """stats.json content for concatenated episodes (what the shards store, for another selection
+    or window): per-episode sums, merged."""
+    parts: list[tuple[str, EpisodeSums]] = []
     start = 0
     for end, embodiment in zip(np.asarray(episode_ends).tolist(), episode_embodiments, strict=True):
-        values = episode_feature_values(T[start:end], hand[start:end], chunking)
-        for name, v in values.items():
-            per_scope[embodiment][name].append(v)
+        parts.append((embodiment, episode_sums(T[start:end], hand[start:end], chunking)))
         start = end
-    features: dict[str, dict[str, Any]] = {}
-    for name in STATS_FEATURES:
-        features[name] = {}
-        pooled = [np.concatenate(per_scope[e][name]) for e in EMBODIMENTS if per_scope[e][name]]
-        pooled = [p for p in pooled if len(p)]
-        if pooled:
-            features[name]["unified"] = summarize(np.concatenate(pooled), quantiles)
-        for e in EMBODIMENTS:
-            chunks = [c for c in per_scope[e][name] if len(c)]
-            if chunks:
-                features[name][e] = summarize(np.concatenate(chunks), quantiles)
-    return {
-        "proprio_horizon": chunking.proprio_horizon,
-        "action_horizon": chunking.action_horizon,
-        "action_start": chunking.action_start,
-        "quantiles": [quantile_key(q) for q in quantiles],
-        "features": features,
-        "descriptions": dict(STATS_FEATURES),
-    }
+    return merge_sums(parts, chunking)
 
 
 def stats_arrays(stats: Mapping[str, Any], feature: str, scope: str) -> dict[str, FloatArray]:
-    """One feature/scope of stats.json as numpy arrays (keys mean, std, min, max, qNN)."""
+    """One feature/scope of stats.json as numpy arrays (keys mean, std, min, max)."""
     try:
         entry = stats["features"][feature][scope]
     except KeyError:

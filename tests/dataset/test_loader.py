@@ -16,6 +16,7 @@ from motiontrans.dataset.chunking import ChunkingConfig
 from motiontrans.dataset.images import decode_rgb_into
 from motiontrans.dataset.imagestore import ImageStoreReader
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset, ThreadedLoader, make_dataloader
+from motiontrans.dataset.schema import DATASET_FORMAT_VERSION
 from motiontrans.errors import ConfigError, SessionError
 from motiontrans.geometry import pose_matrix
 
@@ -214,7 +215,7 @@ def test_batch_buffers_are_reused_only_when_nothing_holds_them(shards: Path) -> 
 
 def test_other_format_versions_are_refused(shards: Path) -> None:
     info = json.loads((shards / "meta/info.json").read_text())
-    info["format_version"] = 2
+    info["format_version"] = DATASET_FORMAT_VERSION - 1
     (shards / "meta/info.json").write_text(json.dumps(info))
-    with pytest.raises(SessionError, match="expected motiontrans-shards v1"):
+    with pytest.raises(SessionError, match=f"expected motiontrans-shards v{DATASET_FORMAT_VERSION}"):
         ShardDataset(shards)

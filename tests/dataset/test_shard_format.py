@@ -12,7 +12,12 @@ import pyarrow.parquet as pq
 import pytest
 
 from motiontrans.dataset import imagestore
-from motiontrans.dataset.imagestore import ImageStoreReader, read_episode_ends, read_with_zarr
+from motiontrans.dataset.imagestore import (
+    ImageStoreReader,
+    read_episode_ends,
+    read_with_zarr,
+    store_episode_keys,
+)
 from motiontrans.dataset.prepare import PrepareConfig, read_prepared_jpegs
 from motiontrans.dataset.schema import (
     DATASET_FORMAT_VERSION,
@@ -44,11 +49,24 @@ def test_layout_and_tables(make_shards: Callable[..., Path]) -> None:
         "meta/tasks.parquet",
         "data/frames.parquet",
         "images.zarr/zarr.json",
-        "images.zarr/data/rgb/zarr.json",
-        "images.zarr/data/rgb/c/0",
-        "images.zarr/meta/episode_ends/zarr.json",
     ):
         assert required in names
+    episodes_keys = pq.read_table(root / "meta/episodes.parquet", columns=["images_key", "stats_key"])
+    image_keys = episodes_keys.column("images_key").to_pylist()
+    stat_keys = episodes_keys.column("stats_key").to_pylist()
+    assert store_episode_keys(root / "images.zarr") == image_keys
+    # exactly the meta files, one image array (one shard file) and one sums file per episode
+    assert names == {
+        "meta/info.json",
+        "meta/stats.json",
+        "meta/episodes.parquet",
+        "meta/tasks.parquet",
+        "data/frames.parquet",
+        "images.zarr/zarr.json",
+        *(f"images.zarr/{k}/{f}" for k in image_keys for f in ("zarr.json", "c/0")),
+        *(f"meta/episode_stats/{k}.json" for k in stat_keys),
+    }
+    assert len(set(image_keys)) == len(set(stat_keys)) == 5
     info = json.loads((root / "meta/info.json").read_text())
     assert info["format_version"] == DATASET_FORMAT_VERSION and info["fps"] == 10.0
     # lengths: 31 raw @30 Hz -> 23 steps, 22 -> 16, 18 -> 13; robot 21 @20 Hz -> 11, 15 -> 8
@@ -103,16 +121,18 @@ def test_layout_and_tables(make_shards: Callable[..., Path]) -> None:
 
 
 def test_images_are_the_prepared_jpeg_bytes(tmp_path: Path, make_shards: Callable[..., Path]) -> None:
-    root = make_shards(frames_per_shard=16)  # 71 frames -> 5 shard files
-    assert len(list((root / "images.zarr/data/rgb/c").iterdir())) == 5
+    root = make_shards(frames_per_shard=16)  # episodes of 23, 16, 13, 8, 11 frames -> 6 shard files
+    assert len(list((root / "images.zarr").glob("*/c/*"))) == 6
+    assert json.loads((root / "meta/info.json").read_text())["image_store"]["shard_files"] == 6
     reader = ImageStoreReader(root / "images.zarr")
+    assert reader.n_files == 6
     expected = []
     for sid in ["h-a", "h-b", "h-c", "r-b", "r-a"]:
         expected.extend(read_prepared_jpegs(tmp_path / "prepared" / sid).to_pylist())
     assert len(reader) == len(expected) == 71
     for i, jpeg in enumerate(expected):
         assert bytes(reader.get(i)) == jpeg
-    for i in (0, 15, 16, 70):  # any zarr 3 reader sees the same bytes
+    for i in (0, 15, 16, 22, 23, 70):  # any zarr 3 reader sees the same bytes
         assert read_with_zarr(root / "images.zarr", i) == expected[i]
     with pytest.raises(IndexError):
         reader.get(71)
@@ -120,7 +140,7 @@ def test_images_are_the_prepared_jpeg_bytes(tmp_path: Path, make_shards: Callabl
 
 def test_corrupt_shard_index_is_detected(make_shards: Callable[..., Path]) -> None:
     root = make_shards()
-    shard = root / "images.zarr/data/rgb/c/0"
+    shard = root / "images.zarr" / store_episode_keys(root / "images.zarr")[2] / "c/0"
     data = bytearray(shard.read_bytes())
     data[-10] ^= 0xFF
     shard.write_bytes(bytes(data))
@@ -148,23 +168,18 @@ def test_same_inputs_give_byte_identical_shards(
         assert files_of(first) == files_of(second)
 
 
-def test_writes_are_atomic(
+def test_a_new_folder_appears_whole_or_not_at_all(
     tmp_path: Path, make_shards: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    root = make_shards()
-    before = files_of(root)
+    make_shards()
     dirs = discover_episodes([tmp_path / "prepared"])
 
-    def crash(path: Path, *args: object, **kwargs: object) -> None:
-        (path / "partial").mkdir(parents=True)
+    def crash(*args: object, **kwargs: object) -> None:
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr("motiontrans.dataset.shards.write_image_store", crash)
-    with pytest.raises(RuntimeError):
-        build_shards(dirs, root)  # over an existing dataset: the old one stays whole
+    monkeypatch.setattr("motiontrans.dataset.shards.write_episode_array", crash)
     with pytest.raises(RuntimeError):
         build_shards(dirs, tmp_path / "fresh")  # nothing appears under the final name
-    assert files_of(root) == before
     assert not (tmp_path / "fresh").exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp leftovers
 
@@ -202,6 +217,10 @@ def test_discover_accepts_episode_folders_and_folders_of_them(
 def test_image_store_layout_check_rejects_other_arrays(tmp_path: Path) -> None:
     import zarr
 
-    zarr.create_array(str(tmp_path / "s.zarr/data/rgb"), shape=(4,), chunks=(2,), dtype="uint8")
+    zarr.open_group(str(tmp_path / "s.zarr"), mode="w", zarr_format=3)
+    zarr.create_array(str(tmp_path / "s.zarr/ep"), shape=(4,), chunks=(2,), dtype="uint8")
+    with pytest.raises(ValueError, match="not a motiontrans-episode-arrays image store"):
+        imagestore.ImageStoreReader(tmp_path / "s.zarr")
+    imagestore.write_store_group(tmp_path / "s.zarr", ["ep"])
     with pytest.raises(ValueError, match="variable-length"):
         imagestore.ImageStoreReader(tmp_path / "s.zarr")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import subprocess
 import sys
@@ -16,6 +17,7 @@ import typer
 from typer.testing import CliRunner
 
 from motiontrans.dataset.images import decode_bgr
+from motiontrans.dataset.schema import PREPARED_FORMAT_VERSION
 from motiontrans.ingest.session import IngestConfig, ingest_session
 from motiontrans.io import write_json_atomic
 from motiontrans.recording.reader import read_session
@@ -134,8 +136,11 @@ def test_undecodable_image_becomes_a_rejected_marker(
     )
     assert f"h-1: skipped (prepare: rejected: {reason})" in result.output
     meta = json.loads((tmp_path / "out/episode.json").read_text())
+    # the digests of the two (empty) tables, which the shards' content keys build on
+    for key, name in (("frames_sha256", "frames.parquet"), ("images_sha256", "images.parquet")):
+        assert meta.pop(key) == hashlib.sha256((tmp_path / "out" / name).read_bytes()).hexdigest()
     assert meta == {
-        "prepared_format_version": 1,
+        "prepared_format_version": PREPARED_FORMAT_VERSION,
         "session_id": "h-1",
         "status": "prepare: rejected",
         "reason": reason,

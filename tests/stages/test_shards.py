@@ -88,8 +88,9 @@ def test_cli_takes_repeated_prepared_folders_and_its_params(
     assert result.exit_code == 0, result.output
     info = json.loads((tmp_path / "ds/meta/info.json").read_text())
     assert info["totals"]["episodes"] == 3 and info["totals"]["frames"] == 23 + 11 + 5
-    assert info["image_store"]["frames_per_shard"] == 8 and info["image_store"]["shard_files"] == 5
-    assert "3 episodes (1 human, 2 robot), 39 frames, 2 tasks, 5 image shard file(s)" in result.output
+    assert info["image_store"]["frames_per_shard"] == 8 and info["image_store"]["shard_files"] == 6
+    # one file per 8 frames of each episode: 23 -> 3, 11 -> 2, 5 -> 1
+    assert "3 episodes (1 human, 2 robot), 39 frames, 2 tasks, 6 image shard file(s)" in result.output
 
 
 def test_skipped_sessions_are_listed_not_shipped(tmp_path: Path, prepared: Callable[..., Path]) -> None:
