@@ -3,7 +3,9 @@ a LeRobotDataset v3.0 of a Franka-like arm with a dexterous hand -> robot sessio
 format 1) that ``motiontrans index`` and the DAG take like recorded ones.
 
 Refuses bad input with one line naming the file and the problem (exit 2); see
-:mod:`motiontrans.lerobot.import_` for what the dataset must carry.
+:mod:`motiontrans.lerobot.import_` for what the dataset must carry. A motiontrans export (our
+``export-lerobot``) imports its robot episodes back: each episode's ``T_base_camera`` comes from the
+export, the intrinsics of its frames from ``--camera-info``.
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ def import_lerobot_command(
         Path | None,
         typer.Option(
             "--camera-info",
-            help="JSON with K, D, width, height, T_base_camera (LeRobot has no place for them).",
+            help="JSON with K, D, width, height, T_base_camera (LeRobot has no place for them; "
+            "for a motiontrans export the per-episode T_base_camera of the export is used).",
         ),
     ] = None,
     camera: Annotated[

@@ -1,7 +1,8 @@
 """One interim session -> one prepared episode (slowed, resampled, cropped + resized JPEGs).
 
-Inputs (``motiontrans.interim``): ``ingest/<id>/images.parquet`` + ``facts.json`` and
-``retarget/<id>/trajectory.parquet`` (+ ``facts.json`` when present). Output: a folder with
+Inputs (``motiontrans.interim``): ``ingest/<id>/images.parquet`` + ``facts.json`` (+
+``frames.parquet`` for a robot session: its ``franka_q``) and ``retarget/<id>/trajectory.parquet``
+(+ ``facts.json`` when present). Output: a folder with
 ``episode.json``, ``frames.parquet`` and ``images.parquet`` (``schema.PREPARED_*``), written
 atomically. Each raw frame that some policy step shows is decoded exactly once; steps that show the
 same raw frame share its encoded bytes. A frame that does not decode rejects the session (a
@@ -36,6 +37,7 @@ from motiontrans.dataset.schema import (
 )
 from motiontrans.errors import SessionError
 from motiontrans.interim import FACTS_FILE, IMAGES_FILE, INGEST_FACT_KEYS, TRAJECTORY_FILE
+from motiontrans.interim import FRAMES_FILE as INGEST_FRAMES_FILE
 from motiontrans.io import atomic_dir, write_json_atomic
 
 log = logging.getLogger(__name__)
@@ -194,9 +196,39 @@ def _prepare(ingest_dir: Path, retarget_dir: Path, config: PrepareConfig) -> Pre
     traj = _read_trajectory(retarget_dir / TRAJECTORY_FILE, sid)
     res = timeline.resample(traj.t_ns, traj.position, traj.quat, traj.hand, fps=config.fps, slowdown=factor)
     shown = _shown_images(ingest_dir / IMAGES_FILE, res.source_t_ns, config.transform(), sid)
-    frames = _frames_table(res, traj, shown)
+    robot = kind == "robot"
+    arm = (
+        _franka_q(ingest_dir / INGEST_FRAMES_FILE, traj, config.fps, factor, len(res), sid) if robot else None
+    )
+    frames = _frames_table(res, traj, shown, arm)
     meta = _episode_meta(facts, retarget_facts, config, factor, traj, shown, len(res))
+    meta["T_base_camera"] = _base_camera(ingest_dir / FACTS_FILE, facts, sid) if robot else None
     return PreparedEpisode(meta=meta, frames=frames, jpegs=shown.jpegs)
+
+
+def _franka_q(
+    frames_path: Path, traj: _Trajectory, fps: float, factor: float, n_steps: int, sid: str
+) -> np.ndarray:
+    """The arm's joint positions on the policy grid: linear between the raw samples around each
+    step's source time, as the hand joints are (ingest's robot timeline carries them)."""
+    table = _read_table(frames_path, ["t_ns", "franka_q"], sid)
+    t_ns = table.column("t_ns").to_numpy().astype(np.int64)
+    if table.num_rows == 0 or np.any(np.diff(t_ns) <= 0):
+        raise _fail(frames_path, "t_ns empty or not strictly increasing", "bad_timestamps", sid)
+    q = _fixed_list(table, "franka_q", 7)
+    if not np.isfinite(q).all():
+        raise _fail(frames_path, "non-finite franka_q", "non_finite", sid)
+    rel_s = (t_ns - traj.t_ns[0]).astype(np.float64) / 1e9  # the trajectory's clock, as resample's
+    query_s = timeline.raw_offsets_s(n_steps, fps, factor)
+    return np.stack([np.interp(query_s, rel_s, q[:, j]) for j in range(q.shape[1])], axis=1)
+
+
+def _base_camera(facts_path: Path, facts: dict[str, Any], sid: str) -> list[list[float]]:
+    value = facts.get("T_base_camera")
+    T = np.asarray(value if value is not None else np.nan, dtype=np.float64)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise _fail(facts_path, "robot session without a finite 4x4 T_base_camera", "bad_facts", sid)
+    return [[float(x) for x in row] for row in T]
 
 
 def _read_stage_facts(ingest_dir: Path, retarget_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -307,9 +339,12 @@ def _shown_images(
     )
 
 
-def _frames_table(res: timeline.Resampled, traj: _Trajectory, shown: _ShownImages) -> pa.Table:
+def _frames_table(
+    res: timeline.Resampled, traj: _Trajectory, shown: _ShownImages, franka_q: np.ndarray | None
+) -> pa.Table:
     nearest = res.nearest_sample
     n = len(res)
+    arm = _list_array(franka_q, 7) if franka_q is not None else pa.nulls(n, pa.list_(pa.float64(), 7))
     return pa.Table.from_pydict(
         {
             "frame_index": pa.array(np.arange(n, dtype=np.int32)),
@@ -321,6 +356,7 @@ def _frames_table(res: timeline.Resampled, traj: _Trajectory, shown: _ShownImage
             "hand_joints": _list_array(res.hand, 6),
             "retarget_residual": pa.array(traj.residual[nearest]),
             "reachable": pa.array(traj.reachable[nearest]),
+            "franka_q": arm,
         },
         schema=PREPARED_FRAMES_SCHEMA,
     )

@@ -1,4 +1,4 @@
-"""The policy dataset format (version 2), declared once: files, tables, columns, dtypes, shapes.
+"""The policy dataset format (shards version 3, prepared version 3), declared once.
 
 Two artifacts:
 
@@ -39,12 +39,19 @@ of the set of prepared episodes: one build or many, in any order, give the same 
 
 Prepared version history: 1: first. 2: ``episode.json`` carries ``frames_sha256`` and
 ``images_sha256``, the digests of the two tables (the shards' content keys build on them).
+3: robot episodes keep what a robot session needs besides the policy state: ``franka_q`` per
+frame (the 7 Franka joint positions, rad, interpolated onto the policy grid like the hand joints;
+null on human frames) and ``T_base_camera`` in episode.json (the camera, OpenCV optical, in the
+robot base, 4x4 nested list, from ingest's facts; null for human episodes).
 
 Shards version history: 1: one global image array (``images.zarr/data/rgb``) + ``meta/episode_ends``,
 rewritten whole on every run, stats.json with quantiles. 2: per-episode image arrays and
 per-episode statistic sums under content keys, ``images_key`` / ``stats_key`` columns in
 ``meta/episodes.parquet``; stats.json holds only mergeable statistics (count, mean, std, min, max:
-no quantiles, see ``stats``).
+no quantiles, see ``stats``). 3: ``franka_q`` per frame (null on human frames) and
+``T_base_camera`` per episode (row-major 16, null for human episodes), as in prepared version 3;
+the LeRobot export carries both (``motiontrans.lerobot.export``) so that ``import-lerobot`` turns
+its robot episodes back into robot sessions.
 """
 
 from __future__ import annotations
@@ -53,8 +60,8 @@ import pyarrow as pa
 
 from motiontrans.interim import HAND_JOINT_ORDER
 
-DATASET_FORMAT_VERSION = 2
-PREPARED_FORMAT_VERSION = 2
+DATASET_FORMAT_VERSION = 3
+PREPARED_FORMAT_VERSION = 3
 DATASET_FORMAT_NAME = "motiontrans-shards"
 
 # Embodiment codes used by the loader (``embodiment`` tensor) and by stats keys.
@@ -82,6 +89,9 @@ ROT6D_NAMES: tuple[str, ...] = ("r11", "r12", "r13", "r21", "r22", "r23")
 HAND_NAMES: tuple[str, ...] = tuple(f"hand_{name}" for name in HAND_JOINT_ORDER)
 STATE_NAMES: tuple[str, ...] = POSITION_NAMES + ROT6D_NAMES + HAND_NAMES
 STATE_DIM = len(STATE_NAMES)  # 15
+# franka_q, 7: the recording format's FRANKA_JOINTS (spelled out so that the dataset format does not
+# import the recording package; a test holds them equal)
+FRANKA_Q_NAMES: tuple[str, ...] = tuple(f"panda_joint{i}" for i in range(1, 8))
 POSITION_SLICE = slice(0, 3)
 ROT6D_SLICE = slice(3, 9)
 HAND_SLICE = slice(9, 15)
@@ -110,6 +120,7 @@ PREPARED_FRAMES_SCHEMA = pa.schema(
         pa.field("hand_joints", _f64(6), nullable=False),  # HAND_JOINT_ORDER, rad
         pa.field("retarget_residual", pa.float64(), nullable=False),  # of the nearest raw sample
         pa.field("reachable", pa.bool_(), nullable=False),  # of the nearest raw sample
+        pa.field("franka_q", _f64(7), nullable=True),  # robot: FRANKA_JOINTS, rad; null for human
     ],
     metadata=_meta(PREPARED_FORMAT_VERSION),
 )
@@ -142,6 +153,7 @@ PREPARED_EPISODE_KEYS: tuple[str, ...] = (
     "quality",
     "frames_sha256",  # sha256 of frames.parquet's bytes (version 2)
     "images_sha256",  # sha256 of images.parquet's bytes (version 2)
+    "T_base_camera",  # robot: camera in the robot base, 4x4 nested list; null for human (version 3)
 )
 
 FRAMES_SCHEMA = pa.schema(
@@ -160,6 +172,7 @@ FRAMES_SCHEMA = pa.schema(
         pa.field("source_frame_index", pa.int32(), nullable=False),
         pa.field("retarget_residual", pa.float64(), nullable=False),
         pa.field("reachable", pa.bool_(), nullable=False),
+        pa.field("franka_q", _f64(7), nullable=True),  # robot: FRANKA_JOINTS, rad; null for human
     ],
     metadata=_meta(DATASET_FORMAT_VERSION),
 )
@@ -191,6 +204,8 @@ EPISODES_SCHEMA = pa.schema(
         pa.field("quality_json", pa.string(), nullable=False),  # ingest + retarget facts, canonical JSON
         pa.field("images_key", pa.string(), nullable=False),  # images.zarr/<images_key>: its frames
         pa.field("stats_key", pa.string(), nullable=False),  # EPISODE_STATS_DIR/<stats_key>.json
+        # robot: the camera (OpenCV optical) in the robot base, row-major 4x4; null for human
+        pa.field("T_base_camera", _f64(16), nullable=True),
     ],
     metadata=_meta(DATASET_FORMAT_VERSION),
 )

@@ -54,6 +54,7 @@ from motiontrans.dataset.schema import (
     FRAMES_EPISODES_METADATA,
     FRAMES_FILE,
     FRAMES_SCHEMA,
+    FRANKA_Q_NAMES,
     HAND_NAMES,
     IMAGES_STORE,
     INFO_FILE,
@@ -319,7 +320,12 @@ def _episode_row(
         "quality_json": json.dumps(quality, sort_keys=True, allow_nan=False),
         "images_key": keys[0],
         "stats_key": keys[1],
+        "T_base_camera": _flat_matrix(meta.get("T_base_camera")),
     }
+
+
+def _flat_matrix(value: Any) -> list[float] | None:
+    return None if value is None else [float(x) for x in np.asarray(value, dtype=np.float64).reshape(16)]
 
 
 def _feature_entry(field: pa.Field) -> dict[str, Any]:
@@ -328,6 +334,7 @@ def _feature_entry(field: pa.Field) -> dict[str, Any]:
         "wrist_quat_xyzw": ["qx", "qy", "qz", "qw"],
         "hand_joints": list(HAND_JOINT_ORDER),
         "state": list(STATE_NAMES),
+        "franka_q": list(FRANKA_Q_NAMES),
     }
     if pa.types.is_fixed_size_list(field.type):
         dtype, shape = str(field.type.value_type), [field.type.list_size]

@@ -9,7 +9,14 @@ What maps to what (the README carries the same table):
   or ``video`` (AV1 through PyAV's libsvtav1: decoded once and encoded, so not bit-exact);
 - ``timestamp`` (float32, LeRobot's dtype), ``frame_index``, ``episode_index``, ``index``,
   ``task_index`` (int64); and ours: ``embodiment`` (string) and ``cotrain_weight`` (float32, the
-  loader's per-sample cotraining weight under the ``loader`` section's alpha and weighting).
+  loader's per-sample cotraining weight under the ``loader`` section's alpha and weighting);
+- ``observation.joints.franka_q`` (float64, 7, ``FRANKA_Q_NAMES``): the shards' ``franka_q``, bit
+  for bit on robot frames; NaN on human frames (they have no arm). Its stats are over the robot
+  frames only (a human episode's ``stats/observation.joints.franka_q/...`` columns are null);
+- ``meta/motiontrans.json`` ``camera_calibration``: each robot episode's ``T_base_camera`` (the
+  camera, OpenCV optical, in the robot base; 4x4, keyed by episode index as a string), which
+  LeRobot has no place for. With ``franka_q`` it is what ``import-lerobot`` needs to turn the robot
+  episodes back into robot sessions (:mod:`.import_`).
 
 Episodes keep the shards' order and indices; LeRobot's task is the prompt. Everything is written
 into a temporary folder and swapped into place; the same shards and config give the same bytes.
@@ -37,6 +44,7 @@ from motiontrans.dataset.schema import (
     EMBODIMENTS,
     EPISODES_FILE,
     FRAMES_FILE,
+    FRANKA_Q_NAMES,
     HAND_NAMES,
     IMAGES_STORE,
     STATE_DIM,
@@ -56,8 +64,9 @@ STATE_KEY = "observation.state"
 ACTION_KEY = "action"
 EMBODIMENT_KEY = "embodiment"
 WEIGHT_KEY = "cotrain_weight"
+FRANKA_KEY = "observation.joints.franka_q"
 MOTIONTRANS_LAYOUT = "motiontrans-lerobot"
-MOTIONTRANS_LAYOUT_VERSION = 1
+MOTIONTRANS_LAYOUT_VERSION = 2  # 2: franka_q feature and camera_calibration (shards format 3)
 PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3}
 IMAGE_STRUCT = pa.struct([pa.field("bytes", pa.binary()), pa.field("path", pa.string())])
 
@@ -368,6 +377,7 @@ def _features(shards: _Shards, config: ExportConfig) -> dict[str, Any]:
     return {
         STATE_KEY: dict(vector),
         ACTION_KEY: dict(vector),
+        FRANKA_KEY: {"dtype": "float64", "shape": [len(FRANKA_Q_NAMES)], "names": list(FRANKA_Q_NAMES)},
         config.image_key: _image_feature(shards, mode.dtype, mode.feature_info(shards, config)),
         EMBODIMENT_KEY: {"dtype": L.STRING_DTYPE, "shape": [1], "names": None},
         WEIGHT_KEY: {"dtype": "float32", "shape": [1], "names": None},
@@ -387,6 +397,7 @@ def _data_table(
     data: dict[str, pa.Array] = {
         STATE_KEY: _vector(columns[STATE_KEY][s]),
         ACTION_KEY: _vector(columns[ACTION_KEY][s]),
+        FRANKA_KEY: _vector(columns[FRANKA_KEY][s]),
     }
     if IMAGE_MODES.get(config.images).in_data:
         data[config.image_key] = _image_column(shards, start, stop)
@@ -469,6 +480,7 @@ def _numeric_stats(values: NDArray[Any]) -> dict[str, Any]:
 STATS_COLUMNS: tuple[str, ...] = (
     STATE_KEY,
     ACTION_KEY,
+    FRANKA_KEY,
     WEIGHT_KEY,
     "timestamp",
     "frame_index",
@@ -480,8 +492,29 @@ STATS_COLUMNS: tuple[str, ...] = (
 
 def _stat_values(columns: dict[str, NDArray[Any]], key: str, s: slice) -> NDArray[Any]:
     values = columns[key][s]
+    if key == FRANKA_KEY:  # robot frames only: human frames hold NaN
+        return values[~np.isnan(values).any(axis=1)]
     # the stats of the float32 columns are those of the values as stored
     return values.astype(np.float32) if key in ("timestamp", WEIGHT_KEY) else values
+
+
+def _stats_of(columns: dict[str, NDArray[Any]], s: slice) -> dict[str, Any]:
+    """Every STATS_COLUMNS entry over rows ``s``; None for a feature without values there."""
+    out: dict[str, Any] = {}
+    for key in STATS_COLUMNS:
+        values = _stat_values(columns, key, s)
+        out[key] = _numeric_stats(values) if len(values) else None
+    return out
+
+
+def _franka_q(frames: pa.Table) -> NDArray[np.float64]:
+    """(N, 7) franka_q, NaN on the (human) frames that have none."""
+    column = frames.column("franka_q").combine_chunks()
+    out = np.full((len(column), len(FRANKA_Q_NAMES)), np.nan)
+    valid = np.asarray(column.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
+    if valid.any():
+        out[valid] = _fixed(frames.filter(pa.array(valid)), "franka_q", len(FRANKA_Q_NAMES))
+    return out
 
 
 def _columns(shards: _Shards, config: ExportConfig) -> dict[str, NDArray[Any]]:
@@ -495,6 +528,7 @@ def _columns(shards: _Shards, config: ExportConfig) -> dict[str, NDArray[Any]]:
     return {
         STATE_KEY: state,
         ACTION_KEY: next_state_actions(state, ends),
+        FRANKA_KEY: _franka_q(frames),
         "timestamp": np.asarray(frames.column("timestamp").to_numpy(), dtype=np.float64),
         "frame_index": _ints(frames, "frame_index"),
         "episode_index": _ints(frames, "episode_index"),
@@ -523,8 +557,16 @@ def _check_consistent(shards: _Shards) -> None:
         )
 
 
-def _flat_stats(stats: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    return {f"{L.STATS_PREFIX}/{k}/{s}": v for k, feature in stats.items() for s, v in feature.items()}
+_STAT_NAMES: tuple[str, ...] = ("min", "max", "mean", "std", "count", *map(quantile_key, STATS_QUANTILES))
+
+
+def _flat_stats(stats: dict[str, dict[str, Any] | None]) -> dict[str, Any]:
+    """``stats/<feature>/<stat>`` columns; a feature without values gets nulls, not no columns."""
+    return {
+        f"{L.STATS_PREFIX}/{k}/{s}": None if feature is None else feature[s]
+        for k, feature in stats.items()
+        for s in (_STAT_NAMES if feature is None else feature)
+    }
 
 
 def _episode_rows(
@@ -544,7 +586,7 @@ def _episode_rows(
     for e in range(episodes.num_rows):
         s = slice(int(starts[e]), int(ends[e]))
         chunk, file = L.chunk_file(group_of[e].number, config.chunks_size)
-        stats = {k: _numeric_stats(_stat_values(columns, k, s)) for k in STATS_COLUMNS}
+        stats = _stats_of(columns, s)
         stats[config.image_key] = image_stats[e].summary()
         rows.append(
             {
@@ -593,7 +635,28 @@ def _motiontrans_meta(shards: _Shards, config: ExportConfig) -> dict[str, Any]:
             "alpha": config.loader.cotrain_alpha,
             "weighting": config.loader.cotrain_weighting,
         },
+        "franka_q": {
+            "key": FRANKA_KEY,
+            "names": list(FRANKA_Q_NAMES),
+            "units": "rad",
+            "human_frames": "NaN (a human episode has no arm)",
+        },
+        "camera_calibration": _camera_calibration(shards),
         "totals": shards.info["totals"],
+    }
+
+
+def _camera_calibration(shards: _Shards) -> dict[str, Any]:
+    episodes = shards.episodes.to_pydict()
+    return {
+        "T_base_camera": {
+            str(e): np.asarray(flat, dtype=np.float64).reshape(4, 4).tolist()
+            for e, flat in zip(episodes["episode_index"], episodes["T_base_camera"], strict=True)
+            if flat is not None
+        },
+        "frame": "the camera (OpenCV optical: x right, y down, z forward) in the robot base, 4x4",
+        "episodes": "robot episodes only, keyed by episode_index; human episodes have none",
+        "intrinsics": "not kept by the shards: import-lerobot takes them from --camera-info",
     }
 
 
@@ -634,7 +697,7 @@ def export_lerobot(
         "video_path": L.DEFAULT_VIDEO_PATH if mode.dtype == L.VIDEO_DTYPE else None,
         "features": features,
     }
-    all_stats = {k: _numeric_stats(_stat_values(columns, k, slice(None))) for k in STATS_COLUMNS}
+    all_stats = {k: v for k, v in _stats_of(columns, slice(None)).items() if v is not None}
     total_images = _ImageStats()
     for stats in image_stats:
         total_images.merged(stats)

@@ -11,10 +11,22 @@ What the dataset must carry, found by the ``names`` of its features (``ImportCon
   its pose in the robot base (``CameraInfo``, ``--camera-info FILE``).
 
 Where the dataset lacks hand joints or an EE pose (or arm joints, or the action) the importer says
-so in one line and refuses; it never invents them. Two things are derived and say so in the
-session metadata: joint velocities (the recording format has them; a finite difference of the
-positions over the timestamps) and JPEG images for a ``video`` camera or PNG-encoded ``image``
-frames (decoded and JPEG-encoded once). JPEG ``image`` bytes are written as they are.
+so in one line and refuses; it never invents them.
+
+Our own export (``motiontrans.lerobot.export``, marked by ``meta/motiontrans.json``, layout 2 or
+later) is read the other way round: its robot episodes become robot sessions again, its human
+episodes are left out (said in one line). Arm joints: ``observation.joints.franka_q`` as they are;
+camera extrinsics: each episode's ``T_base_camera`` from ``camera_calibration``; flange pose:
+``T_base_camera @ T_camera_handbase @ inv(T_flange_handbase)`` from ``observation.state`` (the hand
+base in the camera frame); hand joints: the state's model radians in hardware radians
+(``motiontrans.robots.hand_units``); the commanded pose and hand joints likewise from ``action``
+(the next frame's state). The intrinsics of the exported 224x224 frames are not in the export:
+``--camera-info`` gives them (its ``T_base_camera`` is then unused: each episode has its own).
+
+Two things are derived and say so in the session metadata: joint velocities (the recording
+format has them; a finite difference of the positions over the timestamps) and JPEG images for
+a ``video`` camera or PNG-encoded ``image`` frames (decoded and JPEG-encoded once).
+JPEG ``image`` bytes are written as they are.
 """
 
 from __future__ import annotations
@@ -23,7 +35,7 @@ import json
 import logging
 import re
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -33,16 +45,24 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
+from motiontrans.dataset.poses import pose_from_state
+from motiontrans.dataset.schema import HAND_SLICE, STATE_DIM, STATE_NAMES
 from motiontrans.errors import SessionError
 from motiontrans.geometry import pose_matrix
 from motiontrans.lerobot import layout as L
 from motiontrans.recording.schema import FRANKA_JOINTS, INSPIRE_JOINTS, SessionMeta
 from motiontrans.recording.writer import SessionWriter
+from motiontrans.robots.hand_units import hardware_rad_from_model_q
+from motiontrans.robots.params import flange_from_hand_base
 
 log = logging.getLogger(__name__)
 
 EE_NAMES: tuple[str, ...] = ("ee.x", "ee.y", "ee.z", "ee.qx", "ee.qy", "ee.qz", "ee.qw")
 START_NS = 1_000_000_000  # the imported sessions' clock starts here (LeRobot timestamps start at 0)
+# What our own export calls its extra features (motiontrans.lerobot.export; not imported from there,
+# which would pull the training loader and torch into the importer)
+OWN_FRANKA_KEY = "observation.joints.franka_q"
+OWN_MIN_LAYOUT_VERSION = 2
 STOP_DELAY_NS = 1_000_000
 _JPEG_SOI = b"\xff\xd8"
 
@@ -167,6 +187,14 @@ class _Plan:
     action_hand: list[int]
     camera: str
     camera_dtype: str
+    own: _OwnExport | None = None  # set for our own export: its robot episodes' extrinsics
+
+
+@dataclass(frozen=True)
+class _OwnExport:
+    """What our own export adds for its robot episodes: episode index -> T_base_camera."""
+
+    T_base_camera: dict[int, NDArray[np.float64]]
 
 
 def _indices(names: Sequence[str], wanted: Sequence[str]) -> list[int] | None:
@@ -188,15 +216,57 @@ def _vector_feature(info_path: Path, features: Mapping[str, Any], key: str) -> t
     return int(shape[0]), names
 
 
+def _camera_key(info_path: Path, features: Mapping[str, Any], config: ImportConfig) -> str:
+    cameras = [k for k, f in features.items() if f.get("dtype") in (L.IMAGE_DTYPE, L.VIDEO_DTYPE)]
+    camera = config.camera
+    if camera is None:
+        if len(cameras) != 1:
+            raise _fail(info_path, f"{len(cameras)} cameras ({', '.join(cameras)}): pick one with --camera")
+        camera = cameras[0]
+    elif camera not in cameras:
+        raise _fail(info_path, f"no camera {camera!r} (cameras: {', '.join(cameras) or 'none'})")
+    return camera
+
+
+def _own_plan(root: Path, info: Mapping[str, Any], config: ImportConfig) -> _Plan:
+    """Our own export: 15-d states and actions, franka_q, per-episode T_base_camera."""
+    info_path, meta_path = Path(root) / L.INFO_PATH, Path(root) / L.MOTIONTRANS_META_PATH
+    try:
+        meta = json.loads(meta_path.read_text())
+        version = int(meta.get("layout_version", 0))
+        calibration = meta.get("camera_calibration", {}).get("T_base_camera", {})
+        extrinsics = {int(e): np.asarray(T, dtype=np.float64).reshape(4, 4) for e, T in calibration.items()}
+    except (json.JSONDecodeError, AttributeError, TypeError, ValueError) as exc:
+        raise _fail(meta_path, f"not a motiontrans export meta file: {exc}") from None
+    if version < OWN_MIN_LAYOUT_VERSION:
+        raise _fail(
+            meta_path,
+            f"a motiontrans export of layout {version} (no arm joints, no camera calibration): "
+            "export the shards again (layout 2 or later) or import the original sessions",
+            "lerobot.own_export",
+        )
+    features = info["features"]
+    for key in (config.state_key, config.action_key):
+        width, names = _vector_feature(info_path, features, key)
+        if width != STATE_DIM or (names and names != list(STATE_NAMES)):
+            raise _fail(
+                info_path, f"feature shape mismatch: {key} is not the 15-d motiontrans state", "lerobot.shape"
+            )
+    arm_width, _ = _vector_feature(info_path, features, OWN_FRANKA_KEY)
+    if arm_width != len(FRANKA_JOINTS):
+        raise _fail(
+            info_path, f"feature shape mismatch: {OWN_FRANKA_KEY} has {arm_width} values", "lerobot.shape"
+        )
+    camera = _camera_key(info_path, features, config)
+    return _Plan(
+        STATE_DIM, STATE_DIM, [], [], [], [], [], camera, features[camera]["dtype"], _OwnExport(extrinsics)
+    )
+
+
 def plan(root: Path, info: Mapping[str, Any], config: ImportConfig) -> _Plan:
     info_path = Path(root) / L.INFO_PATH
     if (Path(root) / L.MOTIONTRANS_META_PATH).is_file():
-        raise _fail(
-            info_path,
-            "a motiontrans export (hand-base poses in the camera frame, no arm joints, no camera "
-            "calibration): import the original sessions instead",
-            "lerobot.own_export",
-        )
+        return _own_plan(root, info, config)
     features = info["features"]
     width, names = _vector_feature(info_path, features, config.state_key)
     found = {
@@ -229,14 +299,7 @@ def plan(root: Path, info: Mapping[str, Any], config: ImportConfig) -> _Plan:
             f"{', '.join((*config.ee_names, *config.hand_names))})",
             "lerobot.missing_feature",
         )
-    cameras = [k for k, f in features.items() if f.get("dtype") in (L.IMAGE_DTYPE, L.VIDEO_DTYPE)]
-    camera = config.camera
-    if camera is None:
-        if len(cameras) != 1:
-            raise _fail(info_path, f"{len(cameras)} cameras ({', '.join(cameras)}): pick one with --camera")
-        camera = cameras[0]
-    elif camera not in cameras:
-        raise _fail(info_path, f"no camera {camera!r} (cameras: {', '.join(cameras) or 'none'})")
+    camera = _camera_key(info_path, features, config)
     arm, ee, hand = found["arm joints"], found["EE pose"], found["hand joints"]
     assert arm is not None and ee is not None and hand is not None  # checked above
     return _Plan(
@@ -440,39 +503,51 @@ def import_lerobot(
     if camera is None:
         raise _fail(
             root / L.INFO_PATH,
-            "no camera calibration (LeRobot datasets carry no intrinsics or T_base_camera): "
-            "pass --camera-info FILE",
+            "no camera calibration (LeRobot datasets carry no intrinsics or T_base_camera; a "
+            "motiontrans export carries T_base_camera but no intrinsics): pass --camera-info FILE",
             "lerobot.camera_info",
         )
     tasks, episodes = _tasks(root), _episode_rows(root)
     robot = str(info.get("robot_type") or "unknown")
     results = []
+    left_out: list[int] = []
     for e, table, path in _frames_by_episode(root, p):
         if table.num_rows < 2:
             raise _fail(path, f"episode {e} has {table.num_rows} frame(s); a session needs 2 or more")
         if e not in episodes:
             raise _fail(root / L.EPISODES_DIR, f"episode {e} is in {path.name} but not in the episodes table")
+        if p.own is not None and e not in p.own.T_base_camera:
+            left_out.append(e)  # a human episode of our own export: no arm, nothing to record
+            continue
         state = _matrix(table, config.state_key, p.state_width, path)
         action = _matrix(table, config.action_key, p.action_width, path)
-        t = np.asarray(table.column("timestamp").to_numpy(), dtype=np.float64)
+        t = _episode_times(table, info, p)
         t_ns = START_NS + np.round(t * 1e9).astype(np.int64)
         if np.any(np.diff(t_ns) <= 0):
             raise _fail(path, f"episode {e}: timestamps do not increase")
-        q = state[:, p.arm]
         prompt = (
             tasks.get(int(table.column("task_index")[0].as_py()), "")
             if "task_index" in table.column_names
             else ""
         )
         prompt = prompt or str((episodes[e].get("tasks") or [""])[0])
-        values = {
-            "q": q,
-            "dq": np.gradient(q, t, axis=0),
-            "T_ee": _rigid(state[:, p.ee[:3]], state[:, p.ee[3:]]),
-            "hand": state[:, p.hand],
-            "T_cmd": _rigid(action[:, p.action_ee[:3]], action[:, p.action_ee[3:]]),
-            "hand_cmd": action[:, p.action_hand],
-        }
+        episode_camera = camera
+        if p.own is not None:
+            T_bc = p.own.T_base_camera[e]
+            values = _own_values(
+                state, action, _matrix(table, OWN_FRANKA_KEY, len(FRANKA_JOINTS), path), T_bc
+            )
+            episode_camera = replace(camera, T_base_camera=T_bc)
+        else:
+            q = state[:, p.arm]
+            values = {
+                "q": q,
+                "T_ee": _rigid(state[:, p.ee[:3]], state[:, p.ee[3:]]),
+                "hand": state[:, p.hand],
+                "T_cmd": _rigid(action[:, p.action_ee[:3]], action[:, p.action_ee[3:]]),
+                "hand_cmd": action[:, p.action_hand],
+            }
+        values["dq"] = np.gradient(values["q"], t, axis=0)
         jpegs, redone = _episode_jpegs(root, info, p, table, episodes[e], config)
         session_id = f"{task_name(root.name)}-e{e:06d}"
         meta = SessionMeta(
@@ -494,12 +569,51 @@ def import_lerobot(
                 "images": f"{redone} of {len(jpegs)} JPEG-encoded on import"
                 if redone
                 else "JPEG bytes as recorded",
+                **(_own_extra(episodes[e]) if p.own is not None else {}),
             },
         )
         try:
-            written = _write_session(out, session_id, meta, camera, t_ns, values, jpegs)
+            written = _write_session(out, session_id, meta, episode_camera, t_ns, values, jpegs)
         except ValueError as exc:  # the writer's checks: non-rigid poses, NaN, bad images
             raise _fail(path, f"episode {e}: {exc}") from None
         results.append(ImportedSession(session_id, written, e, prompt, len(t_ns), redone))
         log.info("episode %d -> %s (%d frames)", e, written, len(t_ns))
+    if left_out:
+        log.info("%d human episode(s) of a motiontrans export left out (no arm to record)", len(left_out))
     return results
+
+
+def _episode_times(table: pa.Table, info: Mapping[str, Any], p: _Plan) -> NDArray[np.float64]:
+    """Seconds from the episode start. LeRobot stores float32 timestamps; our own export's are
+    frame_index / fps rounded to float32, so for it the exact frame_index / fps is used (the
+    imported session then lies on the policy grid again, and prepare samples it at its knots)."""
+    if p.own is not None and "frame_index" in table.column_names:
+        return np.asarray(table.column("frame_index").to_numpy(), dtype=np.float64) / float(info["fps"])
+    return np.asarray(table.column("timestamp").to_numpy(), dtype=np.float64)
+
+
+def _own_values(
+    state: NDArray[np.float64], action: NDArray[np.float64], q: NDArray[np.float64], T_bc: NDArray[np.float64]
+) -> dict[str, NDArray[np.float64]]:
+    """A robot episode of our own export as the recording format's quantities (module docstring)."""
+    if not np.isfinite(q).all():
+        raise ValueError("franka_q is not finite on a robot episode")
+
+    def flange(states: NDArray[np.float64]) -> NDArray[np.float64]:
+        return flange_from_hand_base(T_bc @ pose_from_state(states))
+
+    return {
+        "q": q,
+        "T_ee": flange(state),
+        "hand": hardware_rad_from_model_q(state[:, HAND_SLICE]),
+        "T_cmd": flange(action),
+        "hand_cmd": hardware_rad_from_model_q(action[:, HAND_SLICE]),
+    }
+
+
+def _own_extra(episode: Mapping[str, Any]) -> dict[str, str]:
+    return {
+        "motiontrans_session_id": str(episode.get("session_id", "")),
+        "franka_ee": "flange from observation.state (hand base in the camera) and T_base_camera",
+        "inspire_joints": "observation.state's model radians in hardware radians (hand_units)",
+    }

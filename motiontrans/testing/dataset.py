@@ -23,8 +23,10 @@ from scipy.spatial.transform import Rotation
 
 from motiontrans.interim import (
     FACTS_FILE,
+    FRAMES_FILE,
     IMAGES_FILE,
     IMAGES_SCHEMA,
+    ROBOT_FRAMES_SCHEMA,
     TRAJECTORY_FILE,
     TRAJECTORY_SCHEMA,
 )
@@ -95,6 +97,45 @@ def default_trajectory(n: int, fps: float, *, seed: int = 0, t0_ns: int = 1_000_
     return Trajectory(t_ns=t_ns, position=position, quat_xyzw=quat, hand=hand)
 
 
+def robot_base_camera(seed: int = 0) -> NDArray[np.float64]:
+    """A camera looking down at the table from in front of the robot (varies a little by seed)."""
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("xyz", [-2.2, 0.0, -1.57 + 0.01 * seed]).as_matrix()
+    T[:3, 3] = [0.0, 0.4 + 0.001 * seed, 0.5]
+    return T
+
+
+def franka_q(n: int, fps: float, *, seed: int = 0) -> NDArray[np.float64]:
+    """Smooth, deterministic Franka joint positions (rad) for ``n`` samples at ``fps``."""
+    rng = np.random.default_rng(1000 + seed)
+    t = np.arange(n) / fps
+    home = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    return home + 0.1 * np.sin(t[:, None] + rng.uniform(0, 3, 7))
+
+
+def _robot_frames(traj: Trajectory, fps: float, seed: int, image_index_offset: int) -> pa.Table:
+    """Ingest's robot timeline (ROBOT_FRAMES_SCHEMA); prepare reads its franka_q. The flange and
+    action columns are placeholders: prepare takes the poses from the retarget trajectory."""
+    n = len(traj.t_ns)
+    flange = np.tile([0.45, 0.0, 0.3], (n, 1))
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    return pa.Table.from_pydict(
+        {
+            "frame_index": pa.array(np.arange(n, dtype=np.int32)),
+            "t_ns": pa.array(traj.t_ns.astype(np.int64)),
+            "image_index": pa.array(np.arange(n, dtype=np.int32) + image_index_offset),
+            "franka_q": _list_array(franka_q(n, fps, seed=seed), 7),
+            "flange_position": _list_array(flange, 3),
+            "flange_quat_xyzw": _list_array(quat, 4),
+            "hand_joints": _list_array(traj.hand, 6),
+            "action_flange_position": _list_array(flange, 3),
+            "action_flange_quat_xyzw": _list_array(quat, 4),
+            "action_hand_joints": _list_array(traj.hand, 6),
+        },
+        schema=ROBOT_FRAMES_SCHEMA,
+    )
+
+
 def _list_array(values: NDArray[np.float64], width: int) -> pa.Array:
     return pa.FixedSizeListArray.from_arrays(
         pa.array(np.ascontiguousarray(values, np.float64).reshape(-1)), width
@@ -163,6 +204,9 @@ def write_session(
         pq.write_table(images, tmp)
     with atomic_path(retarget_dir / TRAJECTORY_FILE) as tmp:
         pq.write_table(trajectory_table, tmp)
+    if kind == "robot":
+        with atomic_path(ingest_dir / FRAMES_FILE) as tmp:
+            pq.write_table(_robot_frames(traj, fps, seed, image_index_offset), tmp)
     source = f"{session_id}.mcap"
     facts = {
         "session_id": session_id,
@@ -177,6 +221,7 @@ def write_session(
         "camera_fps": fps,
         "n_frames": n,
         "quality": {"dropped_frames": 0, "repaired_timestamps": 0},
+        "T_base_camera": robot_base_camera(seed).tolist() if kind == "robot" else None,
         **(extra_facts or {}),
     }
     write_json_atomic(ingest_dir / FACTS_FILE, facts)

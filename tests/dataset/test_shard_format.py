@@ -224,3 +224,27 @@ def test_image_store_layout_check_rejects_other_arrays(tmp_path: Path) -> None:
     imagestore.write_store_group(tmp_path / "s.zarr", ["ep"])
     with pytest.raises(ValueError, match="variable-length"):
         imagestore.ImageStoreReader(tmp_path / "s.zarr")
+
+
+def test_robot_episodes_keep_franka_q_and_t_base_camera(
+    tmp_path: Path, make_shards: Callable[..., Path]
+) -> None:
+    from motiontrans.recording.schema import FRANKA_JOINTS
+    from motiontrans.testing.dataset import franka_q, robot_base_camera
+
+    root = make_shards()
+    info = json.loads((root / "meta/info.json").read_text())
+    assert info["features"]["franka_q"] == {"dtype": "float64", "shape": [7], "names": list(FRANKA_JOINTS)}
+    episodes = pq.read_table(root / "meta/episodes.parquet").to_pydict()
+    frames = pq.read_table(root / "data/frames.parquet").to_pydict()
+    for e, sid in enumerate(episodes["session_id"]):
+        rows = range(episodes["dataset_from_index"][e], episodes["dataset_to_index"][e])
+        arm = [frames["franka_q"][i] for i in rows]
+        if episodes["embodiment"][e] == "human":  # a human episode has neither
+            assert episodes["T_base_camera"][e] is None and arm == [None] * len(rows)
+            continue
+        seed = {"r-a": 3, "r-b": 4}[sid]  # the factory's seed: the session's place in DEFAULT_SESSIONS
+        assert episodes["T_base_camera"][e] == robot_base_camera(seed).reshape(-1).tolist()
+        # 20 Hz raw, 10 fps policy: step k samples raw sample 2k exactly
+        raw = franka_q(2 * len(rows), 20.0, seed=seed)
+        assert np.asarray(arm).tobytes() == raw[::2][: len(rows)].tobytes()

@@ -132,7 +132,7 @@ def test_no_hand_joints_or_no_ee_pose_is_refused(make_robot_dataset: MakeDataset
     assert len(INSPIRE_JOINTS) == 6
 
 
-def test_missing_camera_calibration_and_our_own_export_are_refused(
+def test_missing_camera_calibration_and_an_old_export_of_ours_are_refused(
     make_robot_dataset: MakeDataset, make_shards: Callable[..., Path], tmp_path: Path
 ) -> None:
     root, _ = make_robot_dataset()
@@ -140,7 +140,13 @@ def test_missing_camera_calibration_and_our_own_export_are_refused(
         import_lerobot(root, tmp_path / "raw", None)
     export = tmp_path / "ours"
     export_lerobot(make_shards(), export, ExportConfig())
-    assert "lerobot.own_export: a motiontrans export" in _refusal(export, tmp_path)
+    with pytest.raises(SessionError, match="T_base_camera but no intrinsics"):
+        import_lerobot(export, tmp_path / "raw", None)  # ours carries extrinsics, not intrinsics
+    meta_path = export / L.MOTIONTRANS_META_PATH
+    meta = json.loads(meta_path.read_text())
+    meta["layout_version"] = 1  # before franka_q and camera_calibration
+    meta_path.write_text(json.dumps(meta))
+    assert "lerobot.own_export: a motiontrans export of layout 1" in _refusal(export, tmp_path)
 
 
 def test_the_command_prints_one_line_and_exits_2(make_robot_dataset: MakeDataset, tmp_path: Path) -> None:
