@@ -44,6 +44,7 @@ stages:
       - motiontrans/dataset/schema.py
       - motiontrans/interim.py
       - motiontrans/geometry.py
+      - motiontrans/buckets.py
       - motiontrans/config.py
       - motiontrans/errors.py
       - motiontrans/io.py
@@ -54,7 +55,8 @@ stages:
       - shards
       - chunking
     outs:
-      - data/dataset
+      - data/dataset:
+          persist: true  # rewritten incrementally: new episodes' files only (motiontrans/dataset/shards.py)
 
   report:
     cmd: >-
@@ -77,6 +79,7 @@ stages:
       - motiontrans/mjcf_xml.py
       - motiontrans/interim.py
       - motiontrans/geometry.py
+      - motiontrans/buckets.py
       - motiontrans/config.py
       - motiontrans/errors.py
       - motiontrans/io.py
@@ -241,6 +244,7 @@ stages:
       - motiontrans/dataset/poses.py
       - motiontrans/dataset/schema.py
       - motiontrans/dataset/stats.py
+      - motiontrans/buckets.py
       - motiontrans/config.py
       - motiontrans/errors.py
       - motiontrans/geometry.py
@@ -301,6 +305,7 @@ stages:
       - motiontrans/dataset/poses.py
       - motiontrans/dataset/schema.py
       - motiontrans/dataset/stats.py
+      - motiontrans/buckets.py
       - motiontrans/config.py
       - motiontrans/errors.py
       - motiontrans/geometry.py
@@ -361,6 +366,7 @@ stages:
       - motiontrans/dataset/poses.py
       - motiontrans/dataset/schema.py
       - motiontrans/dataset/stats.py
+      - motiontrans/buckets.py
       - motiontrans/config.py
       - motiontrans/errors.py
       - motiontrans/geometry.py

@@ -29,6 +29,7 @@ stages:
       - motiontrans/dataset/poses.py
       - motiontrans/dataset/schema.py
       - motiontrans/dataset/stats.py
+      - motiontrans/buckets.py
       - motiontrans/config.py
       - motiontrans/errors.py
       - motiontrans/geometry.py

@@ -1,4 +1,5 @@
-"""Session buckets: which sessions one run of a per-session stage processes (the manifest format).
+"""Session buckets: which sessions one run of a per-session stage processes (the manifest format),
+and where their outputs go.
 
 ``pipelines/sessions/<bucket>/bucket.yaml`` lists a bucket's sessions; the bucket's pipeline
 (:mod:`motiontrans.pipelines`, which also explains why buckets exist) passes it to the stages'
@@ -9,6 +10,13 @@
     sessions:
       <id>: {file: <raw .mcap, relative to the manifest's folder>, kind: calibration|human|robot,
              calibration: <calibration session id, human sessions only>}
+
+Outputs: one folder per bucket and stage, one folder per session inside it
+(``data/ingest/<bucket>/<id>/``, ``data/retarget/<bucket>/<id>/``, ``data/prepared/<bucket>/<id>/``)
+and one file per calibration session (``data/calibration/<id>.json``). One DVC output per bucket,
+not per session: DVC's cost of a directory output grows with the number of directory outputs in
+the repository (quadratically: 9,600 per-session folders made a no-op ``dvc status`` take 15 s at
+1,000 sessions). :func:`session_folders` finds the sessions in either layout.
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from pathlib import Path
 import yaml
 
 from motiontrans.errors import SessionError
+from motiontrans.io import is_temporary
 
 BUCKET_FORMAT_VERSION = 1
 PIPELINES_DIR = "pipelines/sessions"
@@ -130,3 +139,25 @@ def read_bucket(path: Path | str) -> tuple[Bucket, dict[str, Path]]:
             BucketSession(sid, str(entry["kind"]), str(entry["file"]), str(entry.get("calibration", "")))
         )
     return Bucket(str(document.get("bucket", path.parent.name)), tuple(sessions)), files
+
+
+def session_folders(root: Path | str, marker: str) -> dict[str, Path]:
+    """The session folders under a stage's output root, keyed by folder name (the session id), in
+    id order: ``root/<id>/`` or, in the buckets' layout, ``root/<bucket>/<id>/``. A folder counts
+    when it holds ``marker``; temporaries are skipped; one id in two places is an error."""
+    found: dict[str, Path] = {}
+    root = Path(root)
+    candidates = [*root.glob(f"*/{marker}"), *root.glob(f"*/*/{marker}")]
+    for path in sorted(candidates):
+        folder = path.parent
+        if any(is_temporary(p) for p in (folder, folder.parent) if p != root):
+            continue
+        if folder.name in found:
+            raise SessionError(
+                folder,
+                f"session also at {found[folder.name]}",
+                code="duplicate_session",
+                session_id=folder.name,
+            )
+        found[folder.name] = folder
+    return dict(sorted(found.items()))

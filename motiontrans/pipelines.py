@@ -79,37 +79,34 @@ def pipeline_document(bucket: Bucket, root: Path = PROJECT_ROOT) -> dict[str, An
             [f"{CALIBRATION_ROOT}/{s.session_id}.json" for s in calibrations],
         )
     if episodes:
-        ids = [s.session_id for s in episodes]
         needed = sorted({s.calibration for s in episodes if s.kind == "human"})
+        ingest, retarget, prepared = (
+            f"{r}/{bucket.name}" for r in (INGEST_ROOT, RETARGET_ROOT, PREPARED_ROOT)
+        )
         stages["ingest"] = _stage(
-            f"motiontrans ingest --bucket {manifest} --out {INGEST_ROOT} --params params.yaml",
+            f"motiontrans ingest --bucket {manifest} --out {ingest} --params params.yaml",
             [manifest, *(s.file for s in episodes), *stage_code_deps("stages.ingest", root)],
             "ingest",
-            [f"{INGEST_ROOT}/{sid}" for sid in ids],
+            [ingest],
         )
         stages["retarget"] = _stage(
-            f"motiontrans retarget --bucket {manifest} --ingest {INGEST_ROOT} "
-            f"--calibration {CALIBRATION_ROOT} --out {RETARGET_ROOT} --params params.yaml",
+            f"motiontrans retarget --bucket {manifest} --ingest {ingest} "
+            f"--calibration {CALIBRATION_ROOT} --out {retarget} --params params.yaml",
             [
                 manifest,
-                *(f"{INGEST_ROOT}/{sid}" for sid in ids),
+                ingest,
                 *(f"{CALIBRATION_ROOT}/{cal}.json" for cal in needed),
                 *stage_code_deps("stages.retarget", root),
             ],
             "retarget",
-            [f"{RETARGET_ROOT}/{sid}" for sid in ids],
+            [retarget],
         )
         stages["prepare"] = _stage(
-            f"motiontrans prepare --bucket {manifest} --ingest {INGEST_ROOT} --retarget {RETARGET_ROOT} "
-            f"--out {PREPARED_ROOT} --params params.yaml",
-            [
-                manifest,
-                *(f"{INGEST_ROOT}/{sid}" for sid in ids),
-                *(f"{RETARGET_ROOT}/{sid}" for sid in ids),
-                *stage_code_deps("stages.prepare", root),
-            ],
+            f"motiontrans prepare --bucket {manifest} --ingest {ingest} --retarget {retarget} "
+            f"--out {prepared} --params params.yaml",
+            [manifest, ingest, retarget, *stage_code_deps("stages.prepare", root)],
             "prepare",
-            [f"{PREPARED_ROOT}/{sid}" for sid in ids],
+            [prepared],
         )
     return {"stages": stages}
 

@@ -249,16 +249,25 @@ def dvc_lock_parses(path: Path) -> bool:
 
 
 def repair_dvc_lock(root: Path) -> list[str]:
-    """Restore a ``dvc.lock`` that does not parse from git's HEAD (remove it if untracked)."""
-    lock = root / "dvc.lock"
-    if not lock.exists() or dvc_lock_parses(lock):
-        return []
-    committed = _git(root, "show", "HEAD:dvc.lock")
-    if committed.returncode == 0 and dvc_lock_parses_text(committed.stdout):
-        write_bytes_atomic(lock, committed.stdout.encode())
-        return ["dvc.lock did not parse (cut by a killed DVC process): restored the committed one"]
-    lock.unlink()
-    return ["dvc.lock did not parse and git has no usable copy: removed it (dvc repro rebuilds it)"]
+    """Restore every ``dvc.lock`` that does not parse (the root's, the session buckets' under
+    ``pipelines/``, any other pipeline's) from git's HEAD, or remove it if git has none."""
+    actions = []
+    locks = [root / "dvc.lock"]
+    listed = _git(root, "ls-files", "--cached", "--others", "--exclude-standard", "-z", "--", "*/dvc.yaml")
+    if listed.returncode == 0:  # every pipeline file git knows (the data/ tree is never walked)
+        locks += sorted({(root / name).parent / "dvc.lock" for name in listed.stdout.split("\0") if name})
+    for lock in locks:
+        if not lock.exists() or dvc_lock_parses(lock):
+            continue
+        rel = lock.relative_to(root).as_posix()
+        committed = _git(root, "show", f"HEAD:{rel}")
+        if committed.returncode == 0 and dvc_lock_parses_text(committed.stdout):
+            write_bytes_atomic(lock, committed.stdout.encode())
+            actions.append(f"{rel} did not parse (cut by a killed DVC process): restored the committed one")
+            continue
+        lock.unlink()
+        actions.append(f"{rel} did not parse and git has no usable copy: removed it (dvc repro rebuilds it)")
+    return actions
 
 
 def repair_dvc_files(root: Path) -> list[str]:

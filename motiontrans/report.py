@@ -29,6 +29,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from motiontrans import interim
+from motiontrans.buckets import session_folders
 from motiontrans.dataset import schema as D
 from motiontrans.io import atomic_dir, is_temporary, write_json_atomic
 from motiontrans.retarget import alignment as A
@@ -147,13 +148,16 @@ def collect_sessions(
     }
     truths = truth_files(truth_dir)
     rows = []
-    for facts_path in sorted(Path(ingest_dir).glob(f"*/{interim.FACTS_FILE}")):
-        if is_temporary(facts_path.parent):
-            continue
+    retarget_folders = (
+        session_folders(retarget_dir, interim.FACTS_FILE) if Path(retarget_dir).is_dir() else {}
+    )
+    for name, folder in session_folders(ingest_dir, interim.FACTS_FILE).items():
+        facts_path = folder / interim.FACTS_FILE
         facts = _json(facts_path) or {}
         counts = facts.get("counts", {})
-        session_id = facts.get("session_id", facts_path.parent.name)
-        retarget = _json(Path(retarget_dir) / facts_path.parent.name / interim.FACTS_FILE) or {}
+        session_id = facts.get("session_id", name)
+        retarget_folder = retarget_folders.get(name)
+        retarget = (_json(retarget_folder / interim.FACTS_FILE) if retarget_folder else None) or {}
         calibration_id = facts.get("calibration_session_id", "")
         calibration = calibrations.get(calibration_id) or {}
         roll, roll_aligned = _session_palm_roll(facts_path.parent, facts, retarget, truths)

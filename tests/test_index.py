@@ -73,7 +73,9 @@ def test_sessions_keep_their_bucket_and_new_ones_get_a_new_bucket(tmp_path: Path
     stages = yaml.safe_load((tmp_path / "pipelines/sessions/b0001/dvc.yaml").read_text())["stages"]
     assert list(stages) == ["ingest", "retarget", "prepare"]  # b0001 has no calibration session
     assert "data/calibration/calib-0001.json" in stages["retarget"]["deps"]
-    assert stages["prepare"]["outs"] == ["data/prepared/human-0001", "data/prepared/robot-0001"]
+    # One output folder per bucket and stage, a folder per session in it.
+    assert stages["prepare"]["outs"] == ["data/prepared/b0001"]
+    assert stages["retarget"]["deps"][:2] == ["pipelines/sessions/b0001/bucket.yaml", "data/ingest/b0001"]
     # Repacking packs by id from scratch.
     repacked = write_index(raw, index_path, bucket_size=2, repack=True)
     assert {sid: e["bucket"] for sid, e in repacked["episodes"].items()} == {

@@ -31,6 +31,7 @@ import pyarrow.parquet as pq
 import zarr
 
 from motiontrans import geometry
+from motiontrans.buckets import session_folders
 from motiontrans.dataset import imagestore, poses, stats
 from motiontrans.dataset.chunking import ChunkingConfig
 from motiontrans.dataset.imagestore import (
@@ -103,17 +104,14 @@ class _Episode:
 
 
 def discover_episodes(paths: Iterable[Path]) -> list[Path]:
-    """Each path is a prepared episode folder or a folder of them (one level down)."""
+    """Each path is a prepared episode folder or a folder of them, directly or in the session
+    buckets' layout (``prepared/<bucket>/<id>/``, :func:`motiontrans.buckets.session_folders`)."""
     found: list[Path] = []
     for path in map(Path, paths):
         if (path / PREPARED_EPISODE_FILE).is_file():
             found.append(path)
         elif path.is_dir():
-            found.extend(
-                sorted(
-                    p for p in path.iterdir() if not is_temporary(p) and (p / PREPARED_EPISODE_FILE).is_file()
-                )
-            )
+            found.extend(session_folders(path, PREPARED_EPISODE_FILE).values())
         else:
             raise SessionError(
                 path, "not a prepared episode or a folder of them", code="shards.missing_input"

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import pyarrow.parquet as pq
 
+from motiontrans.buckets import session_folders
 from motiontrans.dataset.poses import state_from_pose
 from motiontrans.errors import SessionError
 from motiontrans.geometry import FloatArray, invert
@@ -72,7 +73,7 @@ def find_sources(
     sorted by session id."""
     recordings = {p.stem: p for p in sorted(raw_dir.rglob("*.mcap"))}
     out = []
-    for episode_file in sorted(prepared_dir.glob(f"*/{EPISODE_FILE}")):
+    for episode_file in (f / EPISODE_FILE for f in session_folders(prepared_dir, EPISODE_FILE).values()):
         facts = json.loads(episode_file.read_text())
         if facts.get("embodiment") != "human" or facts.get("task_name") not in tasks:
             continue

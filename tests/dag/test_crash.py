@@ -65,7 +65,8 @@ def test_recover_repairs_what_dvc_does_not(tmp_path, raw_sessions, reference):
     assert dagrepo.status_clean(repo)[0]
     # 1. A complete temporary episode (stage killed just before its rename) inside data/prepared:
     #    the shards stage's dependency changes; shards skips the leftover (the session counts once).
-    shutil.copytree(repo / "data/prepared/human-0001", repo / "data/prepared/.human-0001.k9x2.tmp")
+    bucket = repo / "data/prepared/b0000"
+    shutil.copytree(bucket / "human-0001", bucket / ".human-0001.k9x2.tmp")
     (repo / "data/.report.k9x2.tmp").mkdir()
     clean, text = dagrepo.status_clean(repo)
     assert not clean and "shards" in text
@@ -82,7 +83,7 @@ def test_recover_repairs_what_dvc_does_not(tmp_path, raw_sessions, reference):
     actions = recover(repo)
     assert actions == [
         "removed leftover temporary data/.report.k9x2.tmp",
-        "removed leftover temporary data/prepared/.human-0001.k9x2.tmp",
+        "removed leftover temporary data/prepared/b0000/.human-0001.k9x2.tmp",
         "removed .dvc/tmp/rwlock (not JSON; torn by a killed DVC process)",
         "dvc.lock did not parse (cut by a killed DVC process): restored the committed one",
     ]

@@ -43,7 +43,7 @@ def test_full_repro_builds_shards_and_report(reference):
     assert set(first.stages_run[-len(AGGREGATES) :]) == set(AGGREGATES)
     for sid in EXPECTED_EPISODES:
         for root in ("data/ingest", "data/retarget", "data/prepared"):
-            assert (repo / root / sid).is_dir(), (root, sid)
+            assert (repo / root / "b0000" / sid).is_dir(), (root, sid)
     assert {"shards", "report"} <= set(AGGREGATES)
 
     info = json.loads((repo / "data/dataset/meta/info.json").read_text())

@@ -105,6 +105,10 @@ def test_the_generated_stages_run_through_the_cli(
             assert (repo / out).exists(), (name, out)
     run_per_session(Path("."), tmp_path / "ref")  # relative raw paths, as the CLI reads them here
     reference = tree_digest(tmp_path / "ref")
-    for root in ("calibration", "ingest", "retarget", "prepared"):
-        found = {f"{root}/{k}": v for k, v in tree_digest(repo / "data" / root).items()}
+    calibrations = {k: v for k, v in reference.items() if k.startswith("calibration/")}
+    assert tree_digest(repo / "data/calibration") == {
+        k.removeprefix("calibration/"): v for k, v in calibrations.items()
+    }
+    for root in ("ingest", "retarget", "prepared"):  # the bucket's folder holds the session folders
+        found = {f"{root}/{k}": v for k, v in tree_digest(repo / "data" / root / "b0000").items()}
         assert found == {k: v for k, v in reference.items() if k.startswith(root + "/")}, root

@@ -37,7 +37,7 @@ stages:
     - data/calibration/toy_bear_box-c00.json
   ingest:
     wdir: ../../..
-    cmd: motiontrans ingest --bucket pipelines/sessions/b0000/bucket.yaml --out data/ingest --params params.yaml
+    cmd: motiontrans ingest --bucket pipelines/sessions/b0000/bucket.yaml --out data/ingest/b0000 --params params.yaml
     deps:
     - pipelines/sessions/b0000/bucket.yaml
     - data/raw/sim/banana_plate-h0000.mcap
@@ -82,56 +82,14 @@ stages:
     params:
     - ingest
     outs:
-    - data/ingest/banana_plate-h0000
-    - data/ingest/banana_plate-h0001
-    - data/ingest/bread_bucket-h0000
-    - data/ingest/bread_bucket-h0001
-    - data/ingest/bread_pad-r0000
-    - data/ingest/bread_pad-r0001
-    - data/ingest/bread_platform-r0000
-    - data/ingest/bread_platform-r0001
-    - data/ingest/capybara_ppad-r0000
-    - data/ingest/capybara_ppad-r0001
-    - data/ingest/close_laptop-h0000
-    - data/ingest/close_laptop-h0001
-    - data/ingest/mango_bowl-r0000
-    - data/ingest/mango_bowl-r0001
-    - data/ingest/press_mouse-r0000
-    - data/ingest/press_mouse-r0001
-    - data/ingest/press_stapler-h0000
-    - data/ingest/press_stapler-h0001
-    - data/ingest/push_cube-r0000
-    - data/ingest/push_cube-r0001
-    - data/ingest/toy_bear_box-h0000
-    - data/ingest/toy_bear_box-h0001
+    - data/ingest/b0000
   retarget:
     wdir: ../../..
-    cmd: motiontrans retarget --bucket pipelines/sessions/b0000/bucket.yaml --ingest data/ingest --calibration data/calibration
-      --out data/retarget --params params.yaml
+    cmd: motiontrans retarget --bucket pipelines/sessions/b0000/bucket.yaml --ingest data/ingest/b0000 --calibration data/calibration
+      --out data/retarget/b0000 --params params.yaml
     deps:
     - pipelines/sessions/b0000/bucket.yaml
-    - data/ingest/banana_plate-h0000
-    - data/ingest/banana_plate-h0001
-    - data/ingest/bread_bucket-h0000
-    - data/ingest/bread_bucket-h0001
-    - data/ingest/bread_pad-r0000
-    - data/ingest/bread_pad-r0001
-    - data/ingest/bread_platform-r0000
-    - data/ingest/bread_platform-r0001
-    - data/ingest/capybara_ppad-r0000
-    - data/ingest/capybara_ppad-r0001
-    - data/ingest/close_laptop-h0000
-    - data/ingest/close_laptop-h0001
-    - data/ingest/mango_bowl-r0000
-    - data/ingest/mango_bowl-r0001
-    - data/ingest/press_mouse-r0000
-    - data/ingest/press_mouse-r0001
-    - data/ingest/press_stapler-h0000
-    - data/ingest/press_stapler-h0001
-    - data/ingest/push_cube-r0000
-    - data/ingest/push_cube-r0001
-    - data/ingest/toy_bear_box-h0000
-    - data/ingest/toy_bear_box-h0001
+    - data/ingest/b0000
     - data/calibration/banana_plate-c00.json
     - data/calibration/bread_bucket-c00.json
     - data/calibration/close_laptop-c00.json
@@ -176,78 +134,15 @@ stages:
     params:
     - retarget
     outs:
-    - data/retarget/banana_plate-h0000
-    - data/retarget/banana_plate-h0001
-    - data/retarget/bread_bucket-h0000
-    - data/retarget/bread_bucket-h0001
-    - data/retarget/bread_pad-r0000
-    - data/retarget/bread_pad-r0001
-    - data/retarget/bread_platform-r0000
-    - data/retarget/bread_platform-r0001
-    - data/retarget/capybara_ppad-r0000
-    - data/retarget/capybara_ppad-r0001
-    - data/retarget/close_laptop-h0000
-    - data/retarget/close_laptop-h0001
-    - data/retarget/mango_bowl-r0000
-    - data/retarget/mango_bowl-r0001
-    - data/retarget/press_mouse-r0000
-    - data/retarget/press_mouse-r0001
-    - data/retarget/press_stapler-h0000
-    - data/retarget/press_stapler-h0001
-    - data/retarget/push_cube-r0000
-    - data/retarget/push_cube-r0001
-    - data/retarget/toy_bear_box-h0000
-    - data/retarget/toy_bear_box-h0001
+    - data/retarget/b0000
   prepare:
     wdir: ../../..
-    cmd: motiontrans prepare --bucket pipelines/sessions/b0000/bucket.yaml --ingest data/ingest --retarget data/retarget --out
-      data/prepared --params params.yaml
+    cmd: motiontrans prepare --bucket pipelines/sessions/b0000/bucket.yaml --ingest data/ingest/b0000 --retarget data/retarget/b0000
+      --out data/prepared/b0000 --params params.yaml
     deps:
     - pipelines/sessions/b0000/bucket.yaml
-    - data/ingest/banana_plate-h0000
-    - data/ingest/banana_plate-h0001
-    - data/ingest/bread_bucket-h0000
-    - data/ingest/bread_bucket-h0001
-    - data/ingest/bread_pad-r0000
-    - data/ingest/bread_pad-r0001
-    - data/ingest/bread_platform-r0000
-    - data/ingest/bread_platform-r0001
-    - data/ingest/capybara_ppad-r0000
-    - data/ingest/capybara_ppad-r0001
-    - data/ingest/close_laptop-h0000
-    - data/ingest/close_laptop-h0001
-    - data/ingest/mango_bowl-r0000
-    - data/ingest/mango_bowl-r0001
-    - data/ingest/press_mouse-r0000
-    - data/ingest/press_mouse-r0001
-    - data/ingest/press_stapler-h0000
-    - data/ingest/press_stapler-h0001
-    - data/ingest/push_cube-r0000
-    - data/ingest/push_cube-r0001
-    - data/ingest/toy_bear_box-h0000
-    - data/ingest/toy_bear_box-h0001
-    - data/retarget/banana_plate-h0000
-    - data/retarget/banana_plate-h0001
-    - data/retarget/bread_bucket-h0000
-    - data/retarget/bread_bucket-h0001
-    - data/retarget/bread_pad-r0000
-    - data/retarget/bread_pad-r0001
-    - data/retarget/bread_platform-r0000
-    - data/retarget/bread_platform-r0001
-    - data/retarget/capybara_ppad-r0000
-    - data/retarget/capybara_ppad-r0001
-    - data/retarget/close_laptop-h0000
-    - data/retarget/close_laptop-h0001
-    - data/retarget/mango_bowl-r0000
-    - data/retarget/mango_bowl-r0001
-    - data/retarget/press_mouse-r0000
-    - data/retarget/press_mouse-r0001
-    - data/retarget/press_stapler-h0000
-    - data/retarget/press_stapler-h0001
-    - data/retarget/push_cube-r0000
-    - data/retarget/push_cube-r0001
-    - data/retarget/toy_bear_box-h0000
-    - data/retarget/toy_bear_box-h0001
+    - data/ingest/b0000
+    - data/retarget/b0000
     - motiontrans/buckets.py
     - motiontrans/config.py
     - motiontrans/dataset/__init__.py
@@ -264,25 +159,4 @@ stages:
     params:
     - prepare
     outs:
-    - data/prepared/banana_plate-h0000
-    - data/prepared/banana_plate-h0001
-    - data/prepared/bread_bucket-h0000
-    - data/prepared/bread_bucket-h0001
-    - data/prepared/bread_pad-r0000
-    - data/prepared/bread_pad-r0001
-    - data/prepared/bread_platform-r0000
-    - data/prepared/bread_platform-r0001
-    - data/prepared/capybara_ppad-r0000
-    - data/prepared/capybara_ppad-r0001
-    - data/prepared/close_laptop-h0000
-    - data/prepared/close_laptop-h0001
-    - data/prepared/mango_bowl-r0000
-    - data/prepared/mango_bowl-r0001
-    - data/prepared/press_mouse-r0000
-    - data/prepared/press_mouse-r0001
-    - data/prepared/press_stapler-h0000
-    - data/prepared/press_stapler-h0001
-    - data/prepared/push_cube-r0000
-    - data/prepared/push_cube-r0001
-    - data/prepared/toy_bear_box-h0000
-    - data/prepared/toy_bear_box-h0001
+    - data/prepared/b0000
