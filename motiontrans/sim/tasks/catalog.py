@@ -411,6 +411,8 @@ pick_place_task(
         "drop",
         symmetric=True,
         target_side="left",
+        # the 19 cm bottle: from 9 cm above the grasp point the fingers swept its top and knocked it
+        approach_height=0.18,
     ),
     "plate",
 )

@@ -52,6 +52,29 @@ class WipeSpec:
 WIPE_SPECS: dict[str, WipeSpec] = {}
 
 
+@dataclass(frozen=True)
+class WipeStroke:
+    """How an embodiment wipes: the flat fingers' pitch below horizontal (rad), where the fingertips
+    press (this far behind the towel's centre, along the push), how far past the planned shift the
+    hand goes, and the push's pace (None: two strokes of 1.4 s)."""
+
+    pitch: float
+    behind: float
+    overshoot: float = 0.0
+    push_speed: float | None = None
+
+
+# The robot's physics differs from the person's kinematic replay, so its stroke does too: with the
+# fingers at 0.5 rad the thumb, below the palm, drags on the table and lifts the fingertips off the
+# cloth; pressing near the centre and pushing slowly lets the cloth creep out from under the
+# fingertips (hand-cloth friction 1.2 against cloth-table 1.0, soft contacts), so the robot presses
+# the trailing half with steeper fingers, in one brisk push that ends a little past the shift.
+WIPE_STROKES: dict[str, WipeStroke] = {
+    "human": WipeStroke(0.5, 0.02),
+    "robot": WipeStroke(0.8, 0.04, overshoot=0.04, push_speed=0.22),
+}
+
+
 def towel_joints(offsets: FloatArray) -> dict[str, float]:
     names = [f"{TOWEL}_{i}:{a}" for i in range(len(REST)) for a in P.VERTEX_AXES]
     return {n: float(v) for n, v in zip(names, np.asarray(offsets).ravel(), strict=True)}
@@ -89,11 +112,16 @@ def wipe_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Sty
     d = np.array([tp.x - tw.x, tp.y - tw.y, 0.0])
     dist = float(np.linalg.norm(d))
     u = d / dist
+    stroke = WIPE_STROKES[style.embodiment]
     shift = u * max(dist - spec.reach * 0.3, 0.0)
-    # the flat hand's fingertips press into the cloth (tip frame), slightly tilted down
-    R = grasp_rotation(style.yaw_bias * 0.5, 0.5 + rng.normal(0.0, 0.02))
+    push = shift + stroke.overshoot * u  # where the hand goes (the towel's vertices: ``shift``)
+    half_s = 1.4
+    if stroke.push_speed is not None:
+        half_s = travel_time(np.zeros(3), 0.5 * push, stroke.push_speed, 0.5)
+    # the flat hand's fingertips press into the cloth (tip frame), tilted down
+    R = grasp_rotation(style.yaw_bias * 0.5, stroke.pitch + rng.normal(0.0, 0.02))
     flat = HandPose("flat", 0.2)
-    centre = np.array([tw.x, tw.y, 0.0]) - 0.02 * u
+    centre = np.array([tw.x, tw.y, 0.0]) - stroke.behind * u
     above = centre + np.array([0.0, 0.0, 0.08])
     press = centre + np.array([0.0, 0.0, PRESS_TIP_Z])
     wps = (
@@ -113,11 +141,13 @@ def wipe_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Sty
             hold=0.2,
         ),
         Waypoint(
-            pose(R, press + 0.5 * shift), flat, 1.4, "push0", frame="tip", joints=_slide(tw, 0.5 * shift)
+            pose(R, press + 0.5 * push), flat, half_s, "push0", frame="tip", joints=_slide(tw, 0.5 * shift)
         ),
-        Waypoint(pose(R, press + shift), flat, 1.4, "push1", frame="tip", joints=_slide(tw, shift), hold=0.2),
         Waypoint(
-            pose(R, press + shift + np.array([-0.04, 0.0, 0.09])), OPEN, 1.0, "retreat", frame="tip", hold=0.3
+            pose(R, press + push), flat, half_s, "push1", frame="tip", joints=_slide(tw, shift), hold=0.2
+        ),
+        Waypoint(
+            pose(R, press + push + np.array([-0.04, 0.0, 0.09])), OPEN, 1.0, "retreat", frame="tip", hold=0.3
         ),
     )
     return Plan(start, wps)

@@ -102,6 +102,9 @@ class PickPlaceSpec:
     # "left"/"right": keep the target on that side of the workspace (a robot arm reaching across a
     # tall target would hit it); "any": either side.
     target_side: str = "any"
+    # How far above the grasp point the hand comes down from: over a tall object's top, so that the
+    # fingers pointing down-forward do not sweep into it on the way there.
+    approach_height: float = 0.09
 
 
 _PICK_SPECS: dict[str, PickPlaceSpec] = {}
@@ -169,7 +172,7 @@ def pick_place_plan(task: Task, arr: Arrangement, rng: np.random.Generator, styl
     place_xy = np.array([tp.x, tp.y]) + rng.normal(0.0, 0.008, size=2)
     above_place = np.array([*place_xy, max(lift_z, place_z + 0.05)])
     place = np.array([*place_xy, place_z])
-    pre = g + np.array([0.0, 0.0, 0.09])
+    pre = g + np.array([0.0, 0.0, spec.approach_height])
     lift = np.array([g[0], g[1], lift_z])
     wd = obj.grasp_width
     wps: list[Waypoint] = [
