@@ -91,6 +91,9 @@ class Task:
         )
 
 
+# A task's scripted demonstrator: the plan of one arrangement for one embodiment's style.
+PlanFn = Callable[[Task, Arrangement, np.random.Generator, Style], Plan]
+
 TASKS: Registry[Task] = Registry("task")
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,7 +13,7 @@ from motiontrans.geometry import FloatArray
 from motiontrans.sim import props as P
 from motiontrans.sim.motion import OPEN, Waypoint, grasp_rotation, pose
 from motiontrans.sim.progress import Trace
-from motiontrans.sim.tasks.base import WORK_Y, Arrangement, Style, Task
+from motiontrans.sim.tasks.base import WORK_Y, Arrangement, Plan, PlanFn, Style, Task
 from motiontrans.sim.world import Placement
 
 
@@ -68,6 +68,18 @@ def grasp_yaw(object_yaw: float, symmetric: bool, rng: np.random.Generator, styl
     yaw = object_yaw + math.pi / 2.0
     yaw = (yaw - base + math.pi / 2.0) % math.pi - math.pi / 2.0 + base
     return yaw
+
+
+def per_embodiment(plans: Mapping[str, PlanFn]) -> PlanFn:
+    """A demonstrator with one strategy per embodiment (keyed by ``Style.embodiment``): what a
+    person's kinematic replay does is not always what works for the robot in physics. The scripted
+    robot demos, the evaluation's ``scripted`` policy and its time limit all ask ``task.plan`` with
+    the robot style, so this is where a task's robot strategy lives."""
+
+    def plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+        return plans[style.embodiment](task, arr, rng, style)
+
+    return plan
 
 
 def start_waypoint(style: Style, rng: np.random.Generator) -> Waypoint:

@@ -13,7 +13,7 @@ from motiontrans.sim import props as P
 from motiontrans.sim.motion import OPEN, HandPose, Waypoint, grasp_rotation, pose, travel_time
 from motiontrans.sim.progress import Stage, Trace
 from motiontrans.sim.tasks.base import REACH_DISTANCE, Arrangement, Plan, Style, Task
-from motiontrans.sim.tasks.common import min_distance, start_waypoint, tilt, world_point
+from motiontrans.sim.tasks.common import min_distance, per_embodiment, start_waypoint, tilt, world_point
 from motiontrans.sim.world import Placement
 
 
@@ -143,8 +143,9 @@ LAPTOP_RUBRIC = (
 )
 
 
-def laptop_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
-    """Reach over the open lid's top edge, pull/push it down towards the keyboard, let go."""
+def _laptop_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """Reach over the open lid's top edge, pull/push it down towards the keyboard, let go (the
+    kinematic replay moves the lid as planned)."""
     place = arr.placements["laptop"]
     start = start_waypoint(style, rng)
     hinge = world_point(place, (0.11, 0.0, 0.016))
@@ -176,6 +177,85 @@ def laptop_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: S
     up = prev + np.array([0.0, 0.0, 0.08])
     wps.append(Waypoint(pose(R_flat, up), OPEN, 0.9, "retreat", hold=0.3))
     return Plan(start, tuple(wps))
+
+
+LID_LENGTH = 0.22  # hinge to the lid's free edge (props.laptop)
+# The lid leans back past vertical (and creeps open towards its 1.9 rad stop before the hand gets
+# there), and its hinge friction (0.25 N m) outweighs the lid's gravity torque (at most 0.23 N m):
+# the robot must pull it over and then press it all the way down.
+_HOOK_FROM_ANGLE = 1.8  # where the robot expects the lid's top edge when it hooks it (rad)
+_HOOK_TO_ANGLE = 1.0  # where the hook lets go and the fingertips press on the lid's back
+_HOOK_BELOW_EDGE = 0.015  # grasp centre this far below the lid's top edge, along the lid
+_PRESS_RADIUS = 0.15  # the fingertips press the lid's back this far from the hinge
+_PRESS_OFFSET = 0.018  # fingertip above the lid's outer surface (the lid's 4 mm half-thickness + pad)
+
+
+def _lid_frame(place: Placement) -> tuple[FloatArray, FloatArray]:
+    """(hinge point, laptop +x: from the user towards the hinge) in the world."""
+    return world_point(place, (0.11, 0.0, 0.016)), place.matrix()[:3, 0]
+
+
+def _lid_point(hinge: FloatArray, forward: FloatArray, angle: float, along: float, out: float) -> FloatArray:
+    """The point ``along`` from the hinge on the lid at ``angle``, ``out`` off its outer face (the back
+    of the open lid, its top once closed)."""
+    up = np.array([0.0, 0.0, 1.0])
+    direction = -math.cos(angle) * forward + math.sin(angle) * up
+    normal = math.sin(angle) * forward + math.cos(angle) * up
+    return hinge + along * direction + out * normal
+
+
+def _laptop_plan_robot(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """Hook the open lid's top edge from above with curled fingers and pull it over towards the
+    user, then let go, put the fingertips on the lid's back and press it down flat."""
+    hinge, forward = _lid_frame(arr.placements["laptop"])
+    start = start_waypoint(style, rng)
+    yaw = math.atan2(forward[1], forward[0])
+    R_hook = grasp_rotation(yaw, 0.2 + rng.normal(0.0, 0.03))  # palm down, fingers over the lid
+    open_hand, hook = HandPose("open", 0.3), HandPose("grasp", 0.55)
+    edge = _lid_point(hinge, forward, _HOOK_FROM_ANGLE, LID_LENGTH - _HOOK_BELOW_EDGE, 0.0)
+    over = edge + np.array([0.0, 0.0, 0.05])
+    wps = [
+        Waypoint(
+            pose(R_hook, over),
+            open_hand,
+            travel_time(start.T_world_frame[:3, 3], over, style.speed, 1.4),
+            "approach",
+        ),
+        Waypoint(pose(R_hook, edge), open_hand, travel_time(over, edge, style.slow_speed, 0.8), "reach_lid"),
+        Waypoint(pose(R_hook, edge), hook, 0.6, "hook", hold=0.1),
+    ]
+    for k, angle in enumerate(np.linspace(_HOOK_FROM_ANGLE, _HOOK_TO_ANGLE, 4)[1:]):
+        p = _lid_point(hinge, forward, float(angle), LID_LENGTH - _HOOK_BELOW_EDGE, 0.0)
+        wps.append(Waypoint(pose(R_hook, p), hook, 0.7, f"pull{k}", joints={"laptop_hinge": float(angle)}))
+    wps.append(Waypoint(wps[-1].T_world_frame, OPEN, 0.5, "let_go"))
+    R_press = grasp_rotation(yaw, 0.6 + rng.normal(0.0, 0.03))
+    flat = HandPose("flat", 0.2)
+    lifted = _lid_point(hinge, forward, _HOOK_TO_ANGLE, _PRESS_RADIUS, _PRESS_OFFSET + 0.05)
+    wps.append(Waypoint(pose(R_press, lifted), flat, 0.9, "over_lid", frame="tip"))
+    for k, angle in enumerate(np.linspace(_HOOK_TO_ANGLE, 0.0, 4)):
+        closed = k == 3
+        # at the end the fingertips press 6 mm into the closed lid (the position servos hold it down)
+        p = _lid_point(hinge, forward, float(angle), _PRESS_RADIUS, _PRESS_OFFSET - (0.006 if closed else 0.0))
+        wps.append(
+            Waypoint(
+                pose(R_press, p),
+                flat,
+                0.7,
+                f"close{k}",
+                frame="tip",
+                hold=0.3 if closed else 0.0,
+                joints={"laptop_hinge": float(angle)},
+            )
+        )
+    last = wps[-1].T_world_frame[:3, 3]
+    wps.append(
+        Waypoint(pose(R_press, last + np.array([-0.03, 0.0, 0.08])), OPEN, 0.9, "retreat", frame="tip", hold=0.3)
+    )
+    return Plan(start, tuple(wps))
+
+
+# A person's replay moves the lid with the plan; the robot needs a strategy that works in physics.
+laptop_plan = per_embodiment({"human": _laptop_plan_person, "robot": _laptop_plan_robot})
 
 
 def laptop_stages(task: Task, arr: Arrangement, trace: Trace) -> dict[str, bool]:
@@ -221,8 +301,9 @@ def _dice_roll_pose(place: Placement, half: float, angle: float) -> FloatArray:
     return T
 
 
-def dice_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
-    """Press down on the near top edge of the die and push it forward so it rolls over."""
+def _dice_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """Press down on the near top edge of the die and push it forward so it rolls over (the
+    kinematic replay rolls the die as planned)."""
     place = arr.placements["dice"]
     half = 0.03
     start = start_waypoint(style, rng)
@@ -252,6 +333,56 @@ def dice_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Sty
         Waypoint(pose(R, last + np.array([-0.04, 0.0, 0.08])), OPEN, 1.0, "retreat", frame="tip", hold=0.3)
     )
     return Plan(start, tuple(wps))
+
+
+# Where the robot's fingertip pushes the die: on the face towards the user, this high and this far
+# inside it (the position servos press), so that the push tips the die instead of riding over its
+# top edge. It first presses the top (2 mm in, 8 mm from the near edge) and comes down the near
+# face to the push point: the rubric's "show press" is a 1 cm descent while touching the die.
+_DICE_PUSH_HEIGHT = 0.045
+_DICE_PUSH_INSIDE = 0.003
+_DICE_TOP_IN = 0.008
+_DICE_TOP_DOWN = 0.002
+
+
+def _dice_plan_robot(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """Press the die's top by its near edge, come down its near face and carry the fingertip round
+    the die's far bottom edge, a quarter turn: the die tips over that edge (past 45 degrees it falls
+    by itself) and the fingertip ends pressing on its new top."""
+    place = arr.placements["dice"]
+    half = 0.03
+    start = start_waypoint(style, rng)
+    # push along the face normal that points most away from the user (the die's yaw is drawn)
+    normals = [
+        np.array([math.cos(place.yaw + k * math.pi / 2), math.sin(place.yaw + k * math.pi / 2), 0.0])
+        for k in range(4)
+    ]
+    d = max(normals, key=lambda n: float(n[0]))
+    R = grasp_rotation(math.atan2(d[1], d[0]), style.press_pitch + rng.normal(0.0, 0.03))
+    point = HandPose("point", 1.0)
+    centre = np.array([place.x, place.y, 0.0])
+    push = centre - (half - _DICE_PUSH_INSIDE) * d + np.array([0.0, 0.0, _DICE_PUSH_HEIGHT])
+    top = centre - (half - _DICE_TOP_IN) * d + np.array([0.0, 0.0, 2 * half - _DICE_TOP_DOWN])
+    wps: list[Waypoint] = approach_and_touch(R, start, top + np.array([0.0, 0.0, 0.06]), top, point, style)
+    off_edge = centre - (half + 0.008) * d + np.array([0.0, 0.0, 2 * half - 0.004])
+    wps += [
+        Waypoint(pose(R, top), point, 0.4, "press_top", frame="tip", hold=0.2),
+        Waypoint(pose(R, off_edge), point, 0.5, "off_edge", frame="tip"),
+        Waypoint(pose(R, push), point, 0.5, "on_face", frame="tip"),
+    ]
+    pivot = centre + half * d
+    axis = np.cross(np.array([0.0, 0.0, 1.0]), d)
+    for k, angle in enumerate((0.35, 0.8, math.pi / 2)):
+        p = pivot + Rotation.from_rotvec(angle * axis).as_matrix() @ (push - pivot)
+        wps.append(Waypoint(pose(R, p), point, 0.6, f"press{k}", frame="tip"))
+    last = wps[-1].T_world_frame[:3, 3]
+    wps.append(
+        Waypoint(pose(R, last + np.array([-0.04, 0.0, 0.08])), OPEN, 1.0, "retreat", frame="tip", hold=0.3)
+    )
+    return Plan(start, tuple(wps))
+
+
+dice_plan = per_embodiment({"human": _dice_plan_person, "robot": _dice_plan_robot})
 
 
 def dice_stages(task: Task, arr: Arrangement, trace: Trace) -> dict[str, bool]:
