@@ -11,7 +11,7 @@ from motiontrans.sim.episode import episode_rng, run_human_episode, run_robot_ep
 from motiontrans.sim.progress import RUBRIC_POINTS
 from motiontrans.sim.robot_demo import RobotRig
 from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
-from motiontrans.sim.tasks import MECHANISM_STUDY_TASKS, TASKS, tasks_for
+from motiontrans.sim.tasks import MECHANISM_STUDY_TASKS, STYLES, TASKS, tasks_for
 from motiontrans.sim.world import World
 
 SMALL = CameraIntrinsics.zed2_like(96, 54)
@@ -52,10 +52,14 @@ PAPER_PROMPTS = {
 }
 ROBOT_SEEDS = 20
 # Robot tasks whose scripted strategy does not reach 9 in 10 yet: the successes out of 20 measured
-# when they were added (listed in the README). The test holds them to that floor, not to 18.
-BELOW_NINE_IN_TEN = {"bottle_pbucket": 14, "towel_rl_bowl": 6}
+# (listed in the README). The test holds them to that floor, not to 18. None at present.
+BELOW_NINE_IN_TEN: dict[str, int] = {}
 # Robot tasks without a working scripted strategy yet (0 of 20; README): nothing to hold them to.
 NO_WORKING_STRATEGY = frozenset({"pour_cola"})
+# Human tasks whose robot strategy (the evaluation's scripted oracle) works in physics, and a few
+# fixed seeds it succeeds on (20 of 20 measured for each).
+HUMAN_TASKS_ON_THE_ROBOT = ("close_laptop", "press_dice")
+HUMAN_ON_ROBOT_SEEDS = range(3)
 
 
 def test_registry_mirrors_the_paper_tables() -> None:
@@ -142,3 +146,39 @@ def test_robot_scripted_demo_succeeds_for_nine_in_ten_seeds(worlds, name: str) -
     assert not full or full[0].report.score == 1.0  # a successful scripted demo earns every stage
     assert max(r.max_ik_error for r in results) < 2e-3
     assert all(r.trace.t[-1] > 5.0 for r in results)  # teleoperation pace
+
+
+@pytest.fixture(scope="module")
+def robot_worlds():
+    """Robot worlds of any task (a human task's robot strategy runs there, as the evaluation runs it)."""
+    cache: dict[str, tuple[World, RobotRig]] = {}
+
+    def get(name: str) -> tuple[World, RobotRig]:
+        if name not in cache:
+            world = World(SCENES.get(DEFAULT_SCENE), TASKS.get(name).props, "robot", SMALL)
+            cache[name] = (world, RobotRig(world))
+        return cache[name]
+
+    return get
+
+
+@pytest.mark.parametrize("name", HUMAN_TASKS_ON_THE_ROBOT)
+def test_robot_strategy_of_a_human_task_succeeds(robot_worlds, name: str) -> None:
+    task = TASKS.get(name)
+    assert task.embodiment == "human"
+    world, rig = robot_worlds(name)
+    for seed in HUMAN_ON_ROBOT_SEEDS:
+        outcome = run_robot_episode(world, rig, task, episode_rng(0, name, seed))
+        assert outcome.report.success and outcome.report.score == 1.0, (seed, outcome.report.as_dict())
+        assert outcome.max_ik_error < 2e-3
+
+
+@pytest.mark.parametrize("name", HUMAN_TASKS_ON_THE_ROBOT)
+def test_human_and_robot_strategies_differ(name: str) -> None:
+    """The person's plan is the kinematic one the human recordings were made with; the robot's is
+    its own (``per_embodiment``), with more waypoints to work in physics."""
+    task = TASKS.get(name)
+    arrangement = task.arrange(task, episode_rng(0, name, 0))
+    human = task.plan(task, arrangement, episode_rng(0, name, "plan"), STYLES["human"])
+    robot = task.plan(task, arrangement, episode_rng(0, name, "plan"), STYLES["robot"])
+    assert [w.label for w in human.waypoints] != [w.label for w in robot.waypoints]

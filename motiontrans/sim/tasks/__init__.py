@@ -17,7 +17,10 @@ Layout, one module per task family:
 
 - :mod:`~motiontrans.sim.tasks.base`: :class:`Task`, :class:`Arrangement`, :class:`Plan`, the
   embodiment :class:`Style` s and the registry :data:`TASKS`;
-- :mod:`~motiontrans.sim.tasks.common`: arrangement sampling, shared plan pieces, trace predicates;
+- :mod:`~motiontrans.sim.tasks.common`: arrangement sampling, shared plan pieces, trace predicates,
+  and :func:`~motiontrans.sim.tasks.common.per_embodiment`: a demonstrator with a strategy per
+  embodiment where the person's kinematic plan does not work for the robot in physics (the robot's
+  strategy is what the scripted robot demos and the evaluation's ``scripted`` policy run);
 - :mod:`~motiontrans.sim.tasks.pick_place`, :mod:`~motiontrans.sim.tasks.press` (pressing and the
   laptop), :mod:`~motiontrans.sim.tasks.push` (pushing and flipping), :mod:`~motiontrans.sim.tasks.unplug`,
   :mod:`~motiontrans.sim.tasks.pour`: each family's arrangement, demonstrator and rubric;

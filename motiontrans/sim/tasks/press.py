@@ -235,7 +235,8 @@ def _laptop_plan_robot(task: Task, arr: Arrangement, rng: np.random.Generator, s
     for k, angle in enumerate(np.linspace(_HOOK_TO_ANGLE, 0.0, 4)):
         closed = k == 3
         # at the end the fingertips press 6 mm into the closed lid (the position servos hold it down)
-        p = _lid_point(hinge, forward, float(angle), _PRESS_RADIUS, _PRESS_OFFSET - (0.006 if closed else 0.0))
+        out = _PRESS_OFFSET - (0.006 if closed else 0.0)
+        p = _lid_point(hinge, forward, float(angle), _PRESS_RADIUS, out)
         wps.append(
             Waypoint(
                 pose(R_press, p),
@@ -247,10 +248,8 @@ def _laptop_plan_robot(task: Task, arr: Arrangement, rng: np.random.Generator, s
                 joints={"laptop_hinge": float(angle)},
             )
         )
-    last = wps[-1].T_world_frame[:3, 3]
-    wps.append(
-        Waypoint(pose(R_press, last + np.array([-0.03, 0.0, 0.08])), OPEN, 0.9, "retreat", frame="tip", hold=0.3)
-    )
+    up = wps[-1].T_world_frame[:3, 3] + np.array([-0.03, 0.0, 0.08])
+    wps.append(Waypoint(pose(R_press, up), OPEN, 0.9, "retreat", frame="tip", hold=0.3))
     return Plan(start, tuple(wps))
 
 
