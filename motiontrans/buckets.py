@@ -34,7 +34,10 @@ from motiontrans.io import is_temporary
 BUCKET_FORMAT_VERSION = 1
 PIPELINES_DIR = "pipelines/sessions"
 BUCKET_FILE = "bucket.yaml"
-DEFAULT_BUCKET_SIZE = 64
+# Sessions per bucket: DVC checks every stage's code deps, params and outputs on a no-op status, so
+# fewer, larger buckets keep it short (3,213 dummy sessions: 11 s at 64, 7 s at 256); a new batch of
+# sessions gets buckets of its own whatever their size.
+DEFAULT_BUCKET_SIZE = 256
 
 # Where the per-session stages write, relative to the repository root.
 CALIBRATION_ROOT = "data/calibration"
