@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike
 
 from motiontrans.geometry import FloatArray
 from motiontrans.robots import params as P
+from motiontrans.robots.portable import dot, gram, matmul, norm, solve_spd
 from motiontrans.robots.urdf import franka_inspire_urdf, franka_urdf, inspire_hand_urdf
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -188,24 +189,25 @@ class FrankaKinematics:
                 current = pin.updateFramePlacement(model, data, fid)
                 cMt = current.actInv(target)
                 err = pin.log6(cMt).vector
-                pos_err = float(np.linalg.norm(target.translation - current.translation))
-                rot_err = float(np.linalg.norm(err[3:]))
+                pos_err = norm(target.translation - current.translation)
+                rot_err = norm(err[3:])
                 score = pos_err + 0.1 * rot_err
                 if best is None or score < best[0]:
                     best = (score, q.copy(), pos_err, rot_err)
                 if pos_err < pos_tol and rot_err < rot_tol:
                     return IKResult(q.copy(), True, pos_err, rot_err, total)
                 J = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL)
-                J = pin.Jlog6(cMt.inverse()) @ J
-                lam = damping + 0.1 * min(1.0, float(err @ err))
-                dq = J.T @ np.linalg.solve(J @ J.T + lam * np.eye(6), err)
+                J = matmul(pin.Jlog6(cMt.inverse()), J)
+                lam = damping + 0.1 * min(1.0, dot(err, err))
+                # CPU-independent products and SPD solve (motiontrans.robots.portable), not BLAS
+                dq = matmul(J.T, solve_spd(gram(J, lam), err))
                 # Joints on a limit that the step would push further out are frozen and the step
                 # re-solved with the others (a projected DLS step), so the rest still converge.
                 blocked = ((q <= self.lower) & (dq < 0)) | ((q >= self.upper) & (dq > 0))
                 if blocked.any():
                     Jf = J * ~blocked
-                    dq = Jf.T @ np.linalg.solve(Jf @ Jf.T + lam * np.eye(6), err)
-                n = float(np.linalg.norm(dq))
+                    dq = matmul(Jf.T, solve_spd(gram(Jf, lam), err))
+                n = norm(dq)
                 if n > max_step:
                     dq *= max_step / n
                 q = np.clip(q + dq, self.lower, self.upper)
@@ -225,7 +227,7 @@ class FrankaInspireKinematics:
         """(5, 3) fingertips in the ``panda_link0`` frame."""
         T = self.arm.hand_base_pose(q_arm)
         tips = self.hand.fingertip_positions(q_hand)
-        return tips @ T[:3, :3].T + T[:3, 3]
+        return matmul(tips, T[:3, :3].T) + T[:3, 3]
 
 
 def full_model() -> pin.Model:

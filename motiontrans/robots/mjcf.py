@@ -49,6 +49,7 @@ from motiontrans.mjcf_xml import ROBOT_CONAFFINITY, ROBOT_CONTYPE, MjcfFragments
 from motiontrans.mjcf_xml import exact_num as _f
 from motiontrans.mjcf_xml import exact_vec as _v
 from motiontrans.robots import params as P
+from motiontrans.robots.portable import matmul
 from motiontrans.robots.tree import Link, RobotTree, franka_inspire_tree, inspire_hand_tree
 
 TIMESTEP = 0.002
@@ -112,8 +113,8 @@ class _Writer:
         out = []
         for child in self.tree.children(name):
             R_c = np.array(child.rot)
-            R = R_acc @ R_c
-            p = p_acc + R_acc @ np.array(child.pos)
+            R = matmul(R_acc, R_c)
+            p = p_acc + matmul(R_acc, np.array(child.pos))
             if child.is_frame:
                 out.append(
                     f'{indent}<site name="{self.p}{child.name}" {_pose_attrs(R, p)} size="0.006" '

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from motiontrans.geometry import FloatArray
+from motiontrans.robots.portable import matmul
 
 Vec3 = tuple[float, float, float]
 
@@ -57,7 +58,7 @@ class DHRow:
         """Child frame position (in the parent frame) and rotation ``Rx(alpha)`` at q = 0."""
         c, s = math.cos(self.alpha), math.sin(self.alpha)
         R = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-        p = np.array([self.a, 0.0, 0.0]) + R @ np.array([0.0, 0.0, self.d])
+        p = np.array([self.a, 0.0, 0.0]) + matmul(R, np.array([0.0, 0.0, self.d]))
         # Exact zeros keep the generated files clean (cos(pi/2) is 6e-17, not 0).
         p = np.where(np.abs(p) < 1e-15, 0.0, p)
         R = np.where(np.abs(R) < 1e-15, 0.0, R)
@@ -300,19 +301,19 @@ T_STABWRIST_HANDBASE.setflags(write=False)
 
 def hand_base_from_stabilised_wrist(T_world_stabwrist: FloatArray) -> FloatArray:
     """Pose the robot hand base should take for a human stabilised wrist pose (..., 4, 4)."""
-    return np.asarray(T_world_stabwrist, dtype=np.float64) @ T_STABWRIST_HANDBASE
+    return matmul(T_world_stabwrist, T_STABWRIST_HANDBASE)
 
 
 def hand_base_from_flange(T_world_flange: FloatArray) -> FloatArray:
     """``T_world_handbase`` for flange pose(s) (..., 4, 4)."""
-    return np.asarray(T_world_flange, dtype=np.float64) @ T_FLANGE_HANDBASE
+    return matmul(T_world_flange, T_FLANGE_HANDBASE)
 
 
 def flange_from_hand_base(T_world_handbase: FloatArray) -> FloatArray:
     """``T_world_flange`` for hand base pose(s) (..., 4, 4)."""
     from motiontrans.geometry import invert
 
-    return np.asarray(T_world_handbase, dtype=np.float64) @ invert(T_FLANGE_HANDBASE)
+    return matmul(T_world_handbase, invert(T_FLANGE_HANDBASE))
 
 
 def finger_mimic(q_proximal: float | FloatArray) -> float | FloatArray:

@@ -16,6 +16,7 @@ import numpy as np
 
 from motiontrans.geometry import FloatArray
 from motiontrans.robots import params as P
+from motiontrans.robots.portable import dot, norm
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
@@ -46,7 +47,7 @@ class Shape:
         if self.kind == "box":
             hx, hy, hz = self.p1
             return 8.0 * hx * hy * hz
-        length = float(np.linalg.norm(np.subtract(self.p1, self.p0)))
+        length = norm(np.subtract(self.p1, self.p0))
         extra = 4.0 / 3.0 * self.radius if self.kind == "capsule" else 0.0
         return math.pi * self.radius**2 * (length + extra)
 
@@ -62,7 +63,7 @@ class Shape:
             hx, hy, hz = self.p1
             return mass / 3.0 * np.diag([hy**2 + hz**2, hx**2 + hz**2, hx**2 + hy**2])
         axis = np.subtract(self.p1, self.p0).astype(np.float64)
-        length = float(np.linalg.norm(axis))
+        length = norm(axis)
         height = length + (4.0 / 3.0 * self.radius if self.kind == "capsule" else 0.0)
         r = self.radius
         i_axial = 0.5 * mass * r**2
@@ -123,7 +124,7 @@ class Link:
         inertia = np.zeros((3, 3))
         for shape, m, c in zip(self.shapes, masses, centres, strict=True):
             d = c - com
-            inertia += shape.inertia_about_centre(m) + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
+            inertia += shape.inertia_about_centre(m) + m * (dot(d, d) * np.eye(3) - np.outer(d, d))
         return com, inertia
 
 
@@ -161,7 +162,7 @@ def _shrink(p0: Vec3, p1: Vec3, by: float) -> Vec3:
     """``p1`` moved ``by`` towards ``p0``: a capsule ending there has its surface at ``p1``."""
     a, b = np.array(p0), np.array(p1)
     d = b - a
-    return _as3(b - by * d / np.linalg.norm(d))
+    return _as3(b - by * d / norm(d))
 
 
 def _shape(spec: tuple[str, Vec3, Vec3, float], rgba, friction=None) -> Shape:

@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 from motiontrans.geometry import FloatArray
 from motiontrans.mjcf_xml import exact_num as _f
 from motiontrans.mjcf_xml import exact_vec as _v
+from motiontrans.robots.portable import norm
 from motiontrans.robots.tree import (
     Link,
     RobotTree,
@@ -52,7 +53,7 @@ def _visual(s: Shape) -> list[str]:
         ]
     a, b = np.array(s.p0), np.array(s.p1)
     d = b - a
-    length = float(np.linalg.norm(d))
+    length = norm(d)
     z = d / length
     # Any rotation taking +z onto the segment direction.
     R = Rotation.align_vectors([z], [[0.0, 0.0, 1.0]])[0].as_matrix()

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from motiontrans.geometry import FloatArray
+from motiontrans.robots.portable import matmul, norm
 
 # Rotation taking OpenCV optical axes to MuJoCo camera axes (and back: it is its own inverse).
 OPENCV_TO_MUJOCO_CAMERA = np.diag([1.0, -1.0, -1.0])
@@ -59,7 +60,7 @@ class CameraIntrinsics:
 def opencv_pose_to_mujoco(T_world_cam_cv: FloatArray) -> FloatArray:
     """World pose of an OpenCV optical frame -> world pose of the equivalent MuJoCo camera frame."""
     out = np.array(T_world_cam_cv, dtype=np.float64, copy=True)
-    out[:3, :3] = out[:3, :3] @ OPENCV_TO_MUJOCO_CAMERA
+    out[:3, :3] = matmul(out[:3, :3], OPENCV_TO_MUJOCO_CAMERA)
     return out
 
 
@@ -75,15 +76,15 @@ def look_at_opencv(
     close to ``up`` as possible, default +z), rolled by ``roll_rad`` about the optical axis."""
     eye = np.asarray(eye, dtype=np.float64)
     z = np.asarray(target, dtype=np.float64) - eye
-    z /= np.linalg.norm(z)
+    z /= norm(z)
     x = np.cross(z, np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=np.float64))
-    norm = np.linalg.norm(x)
-    if norm < 1e-9:
+    length = norm(x)
+    if length < 1e-9:
         raise ValueError("look_at: the viewing direction is parallel to up")
-    x /= norm
+    x /= length
     y = np.cross(z, x)
     c, s = math.cos(roll_rad), math.sin(roll_rad)
-    R = np.stack([x, y, z], axis=1) @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R = matmul(np.stack([x, y, z], axis=1), np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
     T = np.eye(4)
     T[:3, :3] = R
     T[:3, 3] = eye

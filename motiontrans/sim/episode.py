@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from motiontrans.human.hand import DEFAULT_SKELETON, HandSkeleton
+from motiontrans.robots.portable import dot, norm
 from motiontrans.sim.grasp import robot_closure
 from motiontrans.sim.human_demo import HumanDemo, HumanFrame, human_closure
 from motiontrans.sim.progress import ProgressReport, Trace
@@ -74,12 +75,12 @@ def place_distractors(
     for prop in world.distractors[:count]:
         for _ in range(200):
             xy = np.array([rng.uniform(*DISTRACTOR_REGION_X), rng.uniform(*DISTRACTOR_REGION_Y)])
-            if any(np.linalg.norm(xy - c) < r + prop.radius + 0.06 for c, r in task_xy):
+            if any(norm(xy - c) < r + prop.radius + 0.06 for c, r in task_xy):
                 continue
             if any(_segment_distance(xy, a, b) < prop.radius + 0.08 for a, b in segments):
                 continue
             if any(
-                np.linalg.norm(xy - np.array([o.x, o.y])) < prop.radius + world.props[n].radius + 0.02
+                norm(xy - np.array([o.x, o.y])) < prop.radius + world.props[n].radius + 0.02
                 for n, o in out.items()
             ):
                 continue
@@ -90,8 +91,8 @@ def place_distractors(
 
 def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     ab = b - a
-    s = float(np.clip(np.dot(p - a, ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + s * ab)))
+    s = float(np.clip(dot(p - a, ab) / max(dot(ab, ab), 1e-12), 0.0, 1.0))
+    return norm(p - (a + s * ab))
 
 
 @dataclass

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from motiontrans.robots.portable import matmul, norm
 from motiontrans.sim.world import World
 
 
@@ -103,7 +104,7 @@ class GraspAssist:
             return None
         hand_pos = w.data.xpos[w.hand_body_id]
         for name in self.candidates:
-            if np.linalg.norm(w.data.xpos[w.body_id[name]] - hand_pos) > rule.search_radius:
+            if norm(w.data.xpos[w.body_id[name]] - hand_pos) > rule.search_radius:
                 continue
             thumb, other = self.touching(name)
             if thumb and other:
@@ -116,8 +117,9 @@ class GraspAssist:
         hb, pb = w.hand_body_id, w.body_id[name]
         Ra = w.data.xmat[hb].reshape(3, 3)
         Rb = w.data.xmat[pb].reshape(3, 3)
-        rel_p = Ra.T @ (w.data.xpos[pb] - w.data.xpos[hb])
-        x, y, z, qw = Rotation.from_matrix(Ra.T @ Rb).as_quat()
+        # portable products (no BLAS): the weld's relative pose must be the same bits on every CPU
+        rel_p = matmul(Ra.T, w.data.xpos[pb] - w.data.xpos[hb])
+        x, y, z, qw = Rotation.from_matrix(matmul(Ra.T, Rb)).as_quat()
         eid = w.weld_id[name]
         # Weld data: anchor (3), relpose position (3), relpose quaternion wxyz (4), torque scale, ...
         w.model.eq_data[eid, 0:3] = 0.0

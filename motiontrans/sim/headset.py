@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from motiontrans.geometry import FloatArray
+from motiontrans.robots.portable import compose, matmul, norm
 
 # vr_world (y up, floor at y = 0) -> MuJoCo sim world (z up, table top at z = 0).
 T_SIM_VR: FloatArray = np.array(
@@ -85,7 +86,7 @@ def sample_mount(rng: np.random.Generator, config: MountConfig = MountConfig()) 
     T = nominal_mount(config)
     dt = rng.normal(0.0, config.perturb_translation_mm * 1e-3, size=3)
     dr = rng.normal(0.0, math.radians(config.perturb_rotation_deg), size=3)
-    T[:3, :3] = T[:3, :3] @ Rotation.from_rotvec(dr).as_matrix()
+    T[:3, :3] = matmul(T[:3, :3], Rotation.from_rotvec(dr).as_matrix())
     T[:3, 3] += dt
     return T
 
@@ -95,15 +96,15 @@ def look_at_camera_rotation(eye: ArrayLike, target: ArrayLike, roll_rad: float =
     eye = np.asarray(eye, dtype=np.float64)
     target = np.asarray(target, dtype=np.float64)
     z = target - eye
-    z /= np.linalg.norm(z)
+    z /= norm(z)
     x = np.cross(z, VR_UP)
-    norm = np.linalg.norm(x)
-    if norm < 1e-9:
+    length = norm(x)
+    if length < 1e-9:
         raise ValueError("look_at: viewing direction is parallel to up")
-    x /= norm
+    x /= length
     y = np.cross(z, x)
     R = np.stack([x, y, z], axis=1)
-    return R @ Rotation.from_rotvec([0.0, 0.0, roll_rad]).as_matrix()
+    return matmul(R, Rotation.from_rotvec([0.0, 0.0, roll_rad]).as_matrix())
 
 
 @dataclass(frozen=True)
@@ -140,8 +141,8 @@ def viewpoint(
     # passes put the camera's own optical axis through the aim point (converges to well below 1 um).
     R_world_headset = np.eye(3)
     for _ in range(8):
-        eye = head + R_world_headset @ T_headset_camera[:3, 3]
-        R_world_headset = look_at_camera_rotation(eye, aim, roll_rad) @ T_headset_camera[:3, :3].T
+        eye = head + matmul(R_world_headset, T_headset_camera[:3, 3])
+        R_world_headset = matmul(look_at_camera_rotation(eye, aim, roll_rad), T_headset_camera[:3, :3].T)
     T = np.eye(4)
     T[:3, :3] = R_world_headset
     T[:3, 3] = head
@@ -185,11 +186,7 @@ def sample_viewpoint(
 
 def sim_camera_pose(T_world_headset: ArrayLike, T_headset_camera: ArrayLike) -> FloatArray:
     """The camera's OpenCV-optical pose in the MuJoCo sim world (feed to ``opencv_pose_to_mujoco``)."""
-    return (
-        T_SIM_VR
-        @ np.asarray(T_world_headset, dtype=np.float64)
-        @ np.asarray(T_headset_camera, dtype=np.float64)
-    )
+    return compose(T_SIM_VR, T_world_headset, T_headset_camera)
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from motiontrans.geometry import FloatArray, invert
 from motiontrans.human import hand as H
+from motiontrans.robots.portable import dot, matmul, norm
 from motiontrans.sim.motion import HandPose, Trajectory, Waypoint, build_trajectory, pose
 from motiontrans.sim.props import Prop
 from motiontrans.sim.world import UPPER_ARM_BODY, World
@@ -76,7 +77,7 @@ def elbow_position(wrist: FloatArray, shoulder: FloatArray = SHOULDER) -> FloatA
     elbows, the one swung furthest down and outwards that stays above the table top. Out of reach,
     the forearm keeps its length and the upper arm stretches."""
     d = np.asarray(wrist, dtype=np.float64) - shoulder
-    L = float(np.linalg.norm(d))
+    L = norm(d)
     u = d / max(L, 1e-9)
     if L >= UPPER_ARM + FOREARM - 1e-6:
         return np.asarray(wrist, dtype=np.float64) - FOREARM * u
@@ -84,13 +85,13 @@ def elbow_position(wrist: FloatArray, shoulder: FloatArray = SHOULDER) -> FloatA
     x0 = (UPPER_ARM**2 - FOREARM**2 + L**2) / (2.0 * L)
     r = math.sqrt(max(UPPER_ARM**2 - x0**2, 0.0))
     a = np.cross(u, [0.0, 0.0, 1.0])
-    if np.linalg.norm(a) < 1e-6:
+    if norm(a) < 1e-6:
         a = np.array([1.0, 0.0, 0.0])
-    a /= np.linalg.norm(a)
+    a /= norm(a)
     b = np.cross(u, a)
     angles = np.linspace(0.0, 2.0 * math.pi, 72, endpoint=False)
     ring = shoulder + x0 * u + r * (np.cos(angles)[:, None] * a + np.sin(angles)[:, None] * b)
-    score = (ring - shoulder) @ _ELBOW_PREFERENCE
+    score = matmul(ring - shoulder, _ELBOW_PREFERENCE)
     score = np.where(ring[:, 2] >= ELBOW_MIN_Z, score, score - 10.0)
     return ring[int(np.argmax(score))]
 
@@ -98,7 +99,7 @@ def elbow_position(wrist: FloatArray, shoulder: FloatArray = SHOULDER) -> FloatA
 def _quat_z_to(d: FloatArray) -> FloatArray:
     """wxyz quaternion of the shortest rotation taking +z onto the unit vector ``d``."""
     q = np.array([1.0 + d[2], -d[1], d[0], 0.0])
-    n = float(np.linalg.norm(q))
+    n = norm(q)
     return q / n if n > 1e-9 else np.array([0.0, 1.0, 0.0, 0.0])
 
 
@@ -107,7 +108,7 @@ def upper_arm_pose(
 ) -> tuple[FloatArray, FloatArray, float]:
     """(position, wxyz quaternion, half length) of the sleeve capsule between elbow and shoulder."""
     d = shoulder - elbow
-    length = float(np.linalg.norm(d))
+    length = norm(d)
     return 0.5 * (elbow + shoulder), _quat_z_to(d / length), 0.5 * length
 
 
@@ -116,10 +117,10 @@ def forearm_quat_wxyz(T_world_wrist: FloatArray, elbow: FloatArray | None = None
     x stays as close as possible to the wrist joint's x."""
     w = T_world_wrist[:3, 3]
     f = (elbow_position(w) if elbow is None else elbow) - w
-    f /= np.linalg.norm(f)
-    x = T_world_wrist[:3, 0] - float(T_world_wrist[:3, 0] @ f) * f
-    n = float(np.linalg.norm(x))
-    x = x / n if n > 1e-6 else np.cross(f, [0.0, 0.0, 1.0]) / np.linalg.norm(np.cross(f, [0.0, 0.0, 1.0]))
+    f /= norm(f)
+    x = T_world_wrist[:3, 0] - dot(T_world_wrist[:3, 0], f) * f
+    n = norm(x)
+    x = x / n if n > 1e-6 else np.cross(f, [0.0, 0.0, 1.0]) / norm(np.cross(f, [0.0, 0.0, 1.0]))
     R = np.stack([x, np.cross(f, x), f], axis=1)
     qx, qy, qz, qw = Rotation.from_matrix(R).as_quat()
     return np.array([qw, qx, qy, qz])

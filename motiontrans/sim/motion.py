@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from motiontrans.geometry import FloatArray
+from motiontrans.robots.portable import compose, dot, norm
 
 FRAMES = ("grasp", "tip")
 HAND_KINDS = ("open", "grasp", "point", "flat")
@@ -74,11 +75,11 @@ def grasp_rotation(yaw: float, pitch: float = 0.0, roll: float = 0.0) -> FloatAr
     """R_world_G for a palm-down hand: fingers along ``yaw`` in the table plane, tilted down by
     ``pitch`` (rad), rolled about the finger axis by ``roll``."""
     down = np.diag([1.0, -1.0, -1.0])  # G x = world x, G z = world -z (palm facing the table)
-    return (
-        Rotation.from_euler("z", yaw).as_matrix()
-        @ Rotation.from_euler("y", pitch).as_matrix()
-        @ Rotation.from_euler("x", roll).as_matrix()
-        @ down
+    return compose(
+        Rotation.from_euler("z", yaw).as_matrix(),
+        Rotation.from_euler("y", pitch).as_matrix(),
+        Rotation.from_euler("x", roll).as_matrix(),
+        down,
     )
 
 
@@ -96,7 +97,7 @@ def min_jerk(s: FloatArray | float) -> FloatArray | float:
 
 
 def travel_time(p0: ArrayLike, p1: ArrayLike, speed: float, minimum: float) -> float:
-    return max(minimum, float(np.linalg.norm(np.asarray(p1) - np.asarray(p0))) / speed)
+    return max(minimum, norm(np.asarray(p1) - np.asarray(p0)) / speed)
 
 
 @dataclass(frozen=True)
@@ -110,12 +111,12 @@ class Keyframe:
 
 def quat_slerp(q0: FloatArray, q1: FloatArray, s: float) -> FloatArray:
     """Spherical interpolation of unit xyzw quaternions (shortest path)."""
-    d = float(np.dot(q0, q1))
+    d = dot(q0, q1)
     if d < 0.0:
         q1, d = -q1, -d
     if d > 0.9995:
         q = q0 + s * (q1 - q0)
-        return q / np.linalg.norm(q)
+        return q / norm(q)
     theta = math.acos(min(d, 1.0))
     sin = math.sin(theta)
     return (math.sin((1.0 - s) * theta) * q0 + math.sin(s * theta) * q1) / sin

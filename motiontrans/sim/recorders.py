@@ -36,6 +36,7 @@ from motiontrans.human.hand import DEFAULT_SKELETON, HAND_ANGLE_NAMES, HandSkele
 from motiontrans.io import write_json_atomic
 from motiontrans.recording import SessionMeta, SessionWriter, codec
 from motiontrans.robots.hand_units import hardware_rad_from_model_q
+from motiontrans.robots.portable import compose, matmul
 from motiontrans.sim.calibration_session import DEFAULT_START_NS, truth_path
 from motiontrans.sim.camera import look_at_opencv
 from motiontrans.sim.episode import EpisodeOutcome, place_distractors, run_human_episode, run_robot_episode
@@ -176,7 +177,7 @@ def robot_camera_pose(rng: np.random.Generator) -> FloatArray:
     aim = centre + np.asarray(ROBOT_CAMERA_AIM)
     T = look_at_opencv(eye, aim)
     dr = np.radians(rng.uniform(-ROBOT_CAMERA_JITTER_DEG, ROBOT_CAMERA_JITTER_DEG, 3))
-    T[:3, :3] = T[:3, :3] @ Rotation.from_rotvec(dr).as_matrix()
+    T[:3, :3] = matmul(T[:3, :3], Rotation.from_rotvec(dr).as_matrix())
     return T
 
 
@@ -208,7 +209,7 @@ def record_robot_session(
     path = Path(path)
     T_world_camera = robot_camera_pose(rng)
     world.set_camera_pose(T_world_camera)
-    T_base_camera = invert(world.T_world_base) @ T_world_camera
+    T_base_camera = matmul(invert(world.T_world_base), T_world_camera)
     intr = world.intrinsics
     meta = SessionMeta(
         session_id=session_id,
@@ -371,8 +372,8 @@ def record_human_session(
 
         def on_frame(frame: HumanFrame) -> None:
             k = frame.index
-            T_vr_headset = T_vr_headset0 @ head_motion(np.random.default_rng(head_seed), [frame.t])[0]
-            T_world_camera = T_WORLD_VR @ T_vr_headset @ T_headset_camera
+            T_vr_headset = matmul(T_vr_headset0, head_motion(np.random.default_rng(head_seed), [frame.t])[0])
+            T_world_camera = compose(T_WORLD_VR, T_vr_headset, T_headset_camera)
             world.set_camera_pose(T_world_camera)
             world.update_camera()
             rgb = renderer.rgb()

@@ -19,6 +19,7 @@ import numpy as np
 
 from motiontrans.geometry import FloatArray, invert
 from motiontrans.robots import params as RP
+from motiontrans.robots.portable import compose, gram, matmul, norm, solve_spd
 from motiontrans.sim.grasp import GRASP_RULE, GraspAssist, GraspRule, robot_closure
 from motiontrans.sim.motion import HandPose, Trajectory, Waypoint, build_trajectory, pose
 from motiontrans.sim.world import TIMESTEP, World
@@ -95,8 +96,8 @@ def _rotvec(R: FloatArray) -> FloatArray:
 def wrist_for(waypoint: Waypoint) -> FloatArray:
     """World hand-base pose that puts the waypoint's hand frame at its target."""
     if waypoint.frame == "grasp":
-        return waypoint.T_world_frame @ invert(handbase_grasp_frame(waypoint.width))
-    return waypoint.T_world_frame @ invert(T_HANDBASE_FRAME[waypoint.frame])
+        return compose(waypoint.T_world_frame, invert(handbase_grasp_frame(waypoint.width)))
+    return compose(waypoint.T_world_frame, invert(T_HANDBASE_FRAME[waypoint.frame]))
 
 
 @dataclass
@@ -165,17 +166,21 @@ class RobotRig:
         """World position of a hand frame's origin at the current state (for predicates)."""
         if frame == "tip":
             return self.world.data.site_xpos[self.tip_sites["index"]].copy()
-        return (self.hand_base_pose() @ T_HANDBASE_GRASP)[:3, 3]
+        return compose(self.hand_base_pose(), T_HANDBASE_GRASP)[:3, 3]
 
     def ik(
         self, T_world_handbase: FloatArray, q0: FloatArray, iters: int = IK_ITERS
     ) -> tuple[FloatArray, float]:
         """Arm joints for a world hand-base pose: damped least squares from ``q0`` with a null-space
         pull towards ``IK_REST_Q`` (keeps the elbow up and out of the egocentric view), joint
-        limits kept with a small margin. Returns (q, position error in m)."""
-        target = self.T_base_world @ T_world_handbase
+        limits kept with a small margin. Returns (q, position error in m).
+
+        The step is J^T (J J^T + damping I)^-1 e plus the null-space projection of the rest pull
+        z, rewritten as z + J^T (J J^T + damping I)^-1 (e - J z): one 6x6 SPD solve, done with the
+        CPU-independent helpers of :mod:`motiontrans.robots.portable` (no BLAS/LAPACK), so the
+        recorded joints are the same bits on every machine."""
+        target = compose(self.T_base_world, T_world_handbase)
         q = np.clip(np.asarray(q0, dtype=np.float64), self._lo, self._hi)
-        eye7 = np.eye(7)
         err = np.inf
         self.ik_iterations = 0
         for _ in range(iters):
@@ -183,16 +188,16 @@ class RobotRig:
             current = self.kin.hand_base_pose(q)
             e = np.empty(6)
             e[:3] = target[:3, 3] - current[:3, 3]
-            e[3:] = _rotvec(target[:3, :3] @ current[:3, :3].T)
-            err = float(np.linalg.norm(e[:3]))
-            if err < 1e-4 and float(np.linalg.norm(e[3:])) < 1e-3:
+            e[3:] = _rotvec(matmul(target[:3, :3], current[:3, :3].T))
+            err = norm(e[:3])
+            if err < 1e-4 and norm(e[3:]) < 1e-3:
                 break
             J = self.kin.jacobian(q)
-            J_pinv = J.T @ np.linalg.inv(J @ J.T + IK_DAMPING * np.eye(6))
-            dq = J_pinv @ e + (eye7 - J_pinv @ J) @ (IK_NULL_GAIN * (IK_REST_Q - q))
-            norm = float(np.linalg.norm(dq))
-            if norm > IK_MAX_STEP:
-                dq *= IK_MAX_STEP / norm
+            z = IK_NULL_GAIN * (IK_REST_Q - q)
+            dq = z + matmul(J.T, solve_spd(gram(J, IK_DAMPING), e - matmul(J, z)))
+            step = norm(dq)
+            if step > IK_MAX_STEP:
+                dq *= IK_MAX_STEP / step
             q = np.clip(q + dq, self._lo, self._hi)
         return q, err
 
@@ -251,7 +256,7 @@ class RobotController:
 
     def step_flange(self, T_base_flange_cmd: FloatArray, hand_cmd: FloatArray, label: str = "") -> RobotTick:
         """One tick for a commanded flange pose in the robot base (the recorded action's frame)."""
-        T_world_handbase = self.rig.T_world_base @ np.asarray(T_base_flange_cmd) @ RP.T_FLANGE_HANDBASE
+        T_world_handbase = compose(self.rig.T_world_base, T_base_flange_cmd, RP.T_FLANGE_HANDBASE)
         return self.step(T_world_handbase, hand_cmd, label)
 
     def step(self, T_world_handbase: FloatArray, hand_cmd: FloatArray, label: str = "") -> RobotTick:
@@ -285,7 +290,7 @@ class RobotController:
             t=self.tick / ROBOT_HZ,
             q=d.qpos[rig.arm_qpos].copy(),
             dq=d.qvel[rig.arm_dof].copy(),
-            T_base_flange=rig.T_base_world @ rig.site_pose(rig.flange_site),
+            T_base_flange=compose(rig.T_base_world, rig.site_pose(rig.flange_site)),
             hand_q=d.qpos[rig.hand_qpos].copy(),
             T_base_flange_cmd=rig.kin.flange_pose(self.q_cmd),
             hand_cmd=self.hand_cmd.copy(),

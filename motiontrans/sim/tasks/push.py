@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from motiontrans.geometry import FloatArray
+from motiontrans.robots.portable import norm
 from motiontrans.sim import props as P
 from motiontrans.sim.motion import OPEN, HandPose, Waypoint, grasp_rotation, pose, travel_time
 from motiontrans.sim.progress import Stage, Trace
@@ -64,7 +65,7 @@ def push_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Sty
     op, gp = arr.placements[spec.obj.name], arr.placements[spec.goal.name]
     start = start_waypoint(style, rng)
     d = np.array([gp.x - op.x, gp.y - op.y])
-    dist = float(np.linalg.norm(d))
+    dist = norm(d)
     u = d / dist
     yaw = math.atan2(u[1], u[0])
     # fingers pointing down in front of the object's near face, pushing with the finger pads
