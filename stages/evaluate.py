@@ -30,10 +30,10 @@ def run_evaluate(
     replay: ReplayInputs | None = None,
     replayable: Path | None = None,
 ) -> str:
-    from motiontrans.evaluate.run import evaluate
+    from motiontrans.evaluate.run import evaluate, timing_summary
 
     result = evaluate(config, out_dir, checkpoint=model, replay=replay, replayable=replayable)
-    return result.table
+    return result.table + timing_summary(result.timings)
 
 
 def register(app: typer.Typer) -> None:

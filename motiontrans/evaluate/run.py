@@ -5,8 +5,12 @@ Outputs (``out_dir``):
 
 - ``metrics.json`` — :mod:`motiontrans.evaluate.metrics` (SR and Score per task and the human /
   robot means);
-- ``rollouts.parquet`` — one row per rollout (:data:`ROLLOUT_SCHEMA`); ``wall_s`` and the
-  ``*_s`` cost columns are measured times, the only columns that differ between equal runs;
+- ``rollouts.parquet`` — one row per rollout (:data:`ROLLOUT_SCHEMA`), the same bytes for equal
+  runs;
+- ``timings.parquet`` — the measured times of each rollout (:data:`TIMING_SCHEMA`: wall time and its
+  render / physics / IK / policy parts), keyed like ``rollouts.parquet`` by (task, index,
+  session_id). Times differ between equal runs, so they live apart from the DVC outputs: this file
+  is git-ignored and not a DVC output;
 - ``tasks.png`` — SR and Score per task (a DVC image plot);
 - ``table.md`` — the per-task table ``make demo`` prints;
 - ``rollouts/<session id>.mcap`` — each rollout as a robot session (recording format v1);
@@ -359,6 +363,14 @@ ROLLOUT_SCHEMA = pa.schema(
         ("steps", pa.int64()),
         ("plans", pa.int64()),
         ("failure", pa.string()),
+    ]
+)
+# Wall-clock seconds of each rollout; measured, so never part of a DVC output (see the docstring).
+TIMING_SCHEMA = pa.schema(
+    [
+        ("task", pa.string()),
+        ("index", pa.int64()),
+        ("session_id", pa.string()),
         ("wall_s", pa.float64()),
         ("render_s", pa.float64()),
         ("physics_s", pa.float64()),
@@ -366,12 +378,13 @@ ROLLOUT_SCHEMA = pa.schema(
         ("policy_s", pa.float64()),
     ]
 )
+TIMINGS_FILE = "timings.parquet"
 
 
 def rollout_rows(config: EvaluateConfig, results: Sequence[JobResult]) -> pa.Table:
     rows = []
     for r in results:
-        o, sec = r.result.outcome, r.result.seconds
+        o = r.result.outcome
         rows.append(
             {
                 "task": o.task,
@@ -390,6 +403,21 @@ def rollout_rows(config: EvaluateConfig, results: Sequence[JobResult]) -> pa.Tab
                 "steps": r.result.steps,
                 "plans": r.result.plans,
                 "failure": o.failure,
+            }
+        )
+    return pa.Table.from_pylist(rows, schema=ROLLOUT_SCHEMA)
+
+
+def timing_rows(results: Sequence[JobResult]) -> pa.Table:
+    """The measured seconds of each rollout, one row per rollout in the order of ``rollout_rows``."""
+    rows = []
+    for r in results:
+        o, sec = r.result.outcome, r.result.seconds
+        rows.append(
+            {
+                "task": o.task,
+                "index": o.seed,
+                "session_id": str(o.extra.get("label", "")),
                 "wall_s": r.result.wall_s,
                 "render_s": float(sec.get("render", 0.0)),
                 "physics_s": float(sec.get("physics", 0.0)),
@@ -397,7 +425,14 @@ def rollout_rows(config: EvaluateConfig, results: Sequence[JobResult]) -> pa.Tab
                 "policy_s": float(sec.get("policy", 0.0)),
             }
         )
-    return pa.Table.from_pylist(rows, schema=ROLLOUT_SCHEMA)
+    return pa.Table.from_pylist(rows, schema=TIMING_SCHEMA)
+
+
+def timing_summary(timings: pa.Table) -> str:
+    """One line: the rollouts' total wall time and its parts (what ``motiontrans evaluate`` prints)."""
+    total = {name: float(sum(timings[name].to_pylist())) for name in TIMING_SCHEMA.names[3:]}
+    parts = ", ".join(f"{name.removesuffix('_s')} {total[name]:.1f} s" for name in TIMING_SCHEMA.names[4:])
+    return f"{timings.num_rows} rollouts: {total['wall_s']:.1f} s of rollout wall time ({parts})"
 
 
 def write_parquet_atomic(path: Path, table: pa.Table) -> None:
@@ -465,6 +500,7 @@ class EvaluationResult:
     metrics: dict[str, Any]
     results: list[JobResult]
     table: str
+    timings: pa.Table  # TIMING_SCHEMA, also in timings.parquet
 
 
 def evaluate(
@@ -521,6 +557,8 @@ def evaluate(
     outcomes: list[RolloutOutcome] = [r.result.outcome for r in results]
     metrics = write_metrics(out / "metrics.json", outcomes)
     write_parquet_atomic(out / "rollouts.parquet", rollout_rows(config, results))
+    timings = timing_rows(results)
+    write_parquet_atomic(out / TIMINGS_FILE, timings)
     import json
 
     replay_metrics = json.loads(Path(replayable).read_text()) if replayable is not None else None
@@ -528,4 +566,4 @@ def evaluate(
     write_bytes_atomic(out / "table.md", table.encode())
     write_bar_plot(out / "tasks.png", metrics, header.split(",")[0])
     write_contact_sheet(out / "contact_sheet.png", results)
-    return EvaluationResult(metrics, results, table)
+    return EvaluationResult(metrics, results, table, timings)

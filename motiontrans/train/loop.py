@@ -34,7 +34,7 @@ from motiontrans.dataset.images import ImageTransform
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset
 from motiontrans.dataset.normalize import Affine
 from motiontrans.errors import ConfigError
-from motiontrans.io import atomic_dir
+from motiontrans.io import atomic_dir, write_json_atomic
 from motiontrans.policy.checkpoint import (
     METRICS_FILE,
     PLOTS_DIR,
@@ -49,6 +49,10 @@ from motiontrans.train.state import LIVE_DIR, ResumeState, load_state, save_stat
 
 log = logging.getLogger(__name__)
 _STEP_SEED = 1_000_003  # per-step generator: seed * _STEP_SEED + step
+# Wall-clock figures of a run (samples/s, data-wait share) go to this file beside the policy, not
+# into metrics.json or the dvclive plots: those are DVC outputs and must be the same bytes on every
+# run of the same inputs, which a timing never is. The file is git-ignored and not a DVC output.
+TIMINGS_FILE = "timings.json"
 
 
 @dataclass(frozen=True)
@@ -411,8 +415,6 @@ def _train(
                 live.step = step
                 live.log_metric("train/loss", value)
                 live.log_metric("train/lr", config.lr * factor)
-                live.log_metric("train/samples_per_s", config.batch_size / max(t2 - t0, 1e-9))
-                live.log_metric("train/data_wait_share", (t1 - t0) / max(t2 - t0, 1e-9))
             bar.update(1)
             bar.set_postfix(loss=f"{value:.4f}")
             done = step + 1
@@ -441,10 +443,7 @@ def _train(
     samples_per_s = timed_samples / step_total if step_total else 0.0
     wait_share = wait_total / step_total if step_total else 0.0
     if live is not None:
-        live.summary = {
-            "train": {"final_loss": final_loss, "steps": config.steps},
-            "speed": {"samples_per_s": samples_per_s, "data_wait_share": wait_share, "device": device.type},
-        }
+        live.summary = {"train": {"final_loss": final_loss, "steps": config.steps, "device": device.type}}
         live.end()
         meta["training"] = {
             "steps": config.steps,
@@ -452,7 +451,13 @@ def _train(
             "final_loss": final_loss,
             "train": to_mapping(config),
         }
-        _write_policy(out_dir, state_dir, model, ema, meta, dataset, losses)
+        timings = {
+            "samples_per_s": samples_per_s,
+            "data_wait_share": wait_share,
+            "timed_steps": timed_samples // config.batch_size,  # this process's steps after its first
+            "device": device.type,
+        }
+        _write_policy(out_dir, state_dir, model, ema, meta, dataset, losses, timings)
     _barrier(ranks)
     return TrainResult(config.steps, start, final_loss, samples_per_s, wait_share, out_dir)
 
@@ -465,9 +470,11 @@ def _write_policy(
     meta: dict[str, Any],
     dataset: ShardDataset,
     losses: list[float],
+    timings: dict[str, Any],
 ) -> None:
     """The policy folder, atomically; then the resume state goes."""
     with atomic_dir(out_dir) as tmp:
+        write_json_atomic(tmp / TIMINGS_FILE, timings)
         write_policy_files(tmp, model.state_dict(), _ema_state(model, ema), meta)
         (tmp / "card.md").write_text(model_card(out_dir.name, meta, dataset, losses))
         live_dir = state_dir / LIVE_DIR

@@ -10,7 +10,7 @@ import pytest
 from motiontrans.evaluate.policies import PolicySpec, make_policy
 from motiontrans.evaluate.recording import RolloutRecorder
 from motiontrans.evaluate.rollout import run_rollout
-from motiontrans.evaluate.run import EvaluateConfig, evaluate, table_markdown
+from motiontrans.evaluate.run import TIMINGS_FILE, EvaluateConfig, evaluate, table_markdown, timing_summary
 from motiontrans.recording import validate_file
 from motiontrans.sim.env import FAILURE_TIMEOUT, MotionTransEnv
 
@@ -67,6 +67,12 @@ def test_evaluation_folder(tmp_path) -> None:
     assert rows["task"].to_list() == ["press_mouse", "press_stapler"]
     assert rows["failure"].to_list() == ["", ""] and rows["success"].all()
     assert rows["stages"][0].to_list()[0]["counted"] is True
+    assert not any(name.endswith("_s") for name in rows.columns)  # measured times: timings.parquet
+    times = pl.read_parquet(tmp_path / TIMINGS_FILE)
+    assert times.select("task", "index", "session_id").equals(rows.select("task", "index", "session_id"))
+    assert times.columns[3:] == ["wall_s", "render_s", "physics_s", "ik_s", "policy_s"]
+    assert (times["wall_s"] > 0).all() and all((times[c] >= 0).all() for c in times.columns[4:])
+    assert timing_summary(result.timings).startswith("2 rollouts: ")
     assert sorted(p.name for p in (tmp_path / "rollouts").iterdir()) == [
         "eval-scripted-press_mouse-000.mcap",
         "eval-scripted-press_stapler-000.mcap",

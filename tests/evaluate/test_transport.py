@@ -20,7 +20,6 @@ from tests.policy.conftest import TINY
 from tests.policy.helpers import write_random_checkpoint
 
 TASK = "press_mouse"
-TIMES = ("wall_s", "render_s", "physics_s", "ik_s", "policy_s")  # measured, differ between runs
 
 
 def _commands(result: EvaluationResult) -> list[np.ndarray]:
@@ -41,11 +40,11 @@ def test_served_and_in_process_rollouts_are_equal(tmp_path: Path, make_shards: C
     served = evaluate(
         EvaluateConfig(**{**base.__dict__, "transport": "server"}), tmp_path / "served", checkpoint=model
     )
-    for name in ("metrics.json", "table.md"):
-        assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "served" / name).read_bytes()
     assert json.loads((tmp_path / "served" / "metrics.json").read_text())["tasks"][TASK]["rollouts"] == 1
-    a, b = (pl.read_parquet(tmp_path / d / "rollouts.parquet").drop(TIMES) for d in ("local", "served"))
-    assert a.equals(b) and a["plans"][0] >= 1
+    for name in ("metrics.json", "table.md", "rollouts.parquet"):  # no measured time in the outputs
+        assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "served" / name).read_bytes(), name
+    a = pl.read_parquet(tmp_path / "local" / "rollouts.parquet")
+    assert a["plans"][0] >= 1
     ca, cb = _commands(local), _commands(served)
     assert len(ca) == len(cb) == a["steps"][0]
     assert all(np.array_equal(x, y) for x, y in zip(ca, cb, strict=True))

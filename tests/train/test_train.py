@@ -26,7 +26,7 @@ from motiontrans.policy.checkpoint import (
 )
 from motiontrans.policy.policy import Policy
 from motiontrans.train.config import TrainConfig
-from motiontrans.train.loop import train
+from motiontrans.train.loop import TIMINGS_FILE, train
 from motiontrans.train.state import CHECKPOINT_DIR, STATE_FILE
 from tests.policy.conftest import SMALL, TINY
 
@@ -73,7 +73,15 @@ def test_resume_ends_with_the_same_weights(colour_shards: Path, tmp_path: Path) 
     card_whole = (tmp_path / "whole" / CARD_FILE).read_text().split("\n", 1)[1]
     assert card_whole == (tmp_path / "split" / CARD_FILE).read_text().split("\n", 1)[1]  # name aside
     metrics = json.loads((tmp_path / "split" / METRICS_FILE).read_text())
-    assert metrics["train"]["steps"] == QUICK.steps and metrics["speed"]["samples_per_s"] > 0
+    assert metrics["train"]["steps"] == QUICK.steps and "speed" not in metrics
+    # the DVC outputs hold no wall-clock figure: the same bytes whether the run was split or not
+    for name in (METRICS_FILE, "plots/metrics/train/loss.tsv", "plots/metrics/train/lr.tsv"):
+        assert (tmp_path / "whole" / name).read_bytes() == (tmp_path / "split" / name).read_bytes(), name
+    assert sorted(p.name for p in (tmp_path / "split" / "plots").rglob("*.tsv")) == ["loss.tsv", "lr.tsv"]
+    timings = json.loads((tmp_path / "split" / TIMINGS_FILE).read_text())
+    assert timings["samples_per_s"] > 0 and 0.0 <= timings["data_wait_share"] <= 1.0
+    assert timings["timed_steps"] == QUICK.steps - 2 - 1  # resumed at step 2, the first step not timed
+    assert split.samples_per_s == timings["samples_per_s"]
     loss_rows = (tmp_path / "split" / "plots" / "metrics" / "train" / "loss.tsv").read_text().splitlines()
     assert [int(r.split("\t")[0]) for r in loss_rows[1:]] == list(range(QUICK.steps))  # no duplicates
     # a state of other params is not resumed
