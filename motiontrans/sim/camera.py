@@ -95,6 +95,6 @@ def project(K: FloatArray, T_world_camera: FloatArray, points_world: FloatArray)
     """Pixel coordinates (N, 2) of world points through an OpenCV camera (no distortion)."""
     pts = np.atleast_2d(np.asarray(points_world, dtype=np.float64))
     R, t = T_world_camera[:3, :3], T_world_camera[:3, 3]
-    cam = (pts - t) @ R
-    uvw = cam @ np.asarray(K).T
+    cam = matmul(pts - t, R)
+    uvw = matmul(cam, np.asarray(K, dtype=np.float64).T)
     return uvw[:, :2] / uvw[:, 2:3]

@@ -53,7 +53,9 @@ PAPER_PROMPTS = {
 ROBOT_SEEDS = 20
 # Robot tasks whose scripted strategy does not reach 9 in 10 yet: the successes out of 20 measured
 # when they were added (listed in the README). The test holds them to that floor, not to 18.
-BELOW_NINE_IN_TEN = {"bottle_pbucket": 14, "towel_rl_bowl": 6}
+# bottle_pbucket: 14 when added, 13 since the robot path's CPU-independent numerics (issue 15; one
+# seed's drop flips, the strategy is unchanged).
+BELOW_NINE_IN_TEN = {"bottle_pbucket": 13, "towel_rl_bowl": 6}
 # Robot tasks without a working scripted strategy yet (0 of 20; README): nothing to hold them to.
 NO_WORKING_STRATEGY = frozenset({"pour_cola"})
 
