@@ -31,8 +31,8 @@ from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 
 from motiontrans import store as st
-from motiontrans.buckets import PIPELINES_DIR
 from motiontrans import vcs
+from motiontrans.buckets import PIPELINES_DIR
 from motiontrans.recovery import RepoBusyError
 
 if TYPE_CHECKING:

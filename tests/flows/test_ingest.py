@@ -61,6 +61,7 @@ def test_ingest_stores_quarantines_rebuilds_and_versions(tmp_path: Path) -> None
     assert index["human"]["human-0002"] == {
         "file": "data/raw/sessions/human-0002.mcap",
         "calibration": "calib-0001",
+        "bucket": "b0000",
     }
     assert (repo / "data/shards.txt").read_text().split() == GOOD[1:]  # the rebuild ran
     assert "up to date" in dvc(repo, "status")
