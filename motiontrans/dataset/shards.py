@@ -273,10 +273,11 @@ def _previous_content(root: Path) -> dict[str, pa.Table]:
     path = root / FRAMES_FILE
     if not path.is_file():
         return {}
+    schema = pq.read_schema(path)
+    blob = (schema.metadata or {}).get(FRAMES_EPISODES_METADATA.encode())
+    if blob is None or not set(CONTENT_COLUMNS) <= set(schema.names):
+        return {}  # an older layout (or not ours): read every episode again
     table = pq.read_table(path, columns=list(CONTENT_COLUMNS))
-    blob = (pq.read_schema(path).metadata or {}).get(FRAMES_EPISODES_METADATA.encode())
-    if blob is None:
-        return {}
     rows = json.loads(blob)
     if sum(int(n) for _, n in rows) != table.num_rows:
         return {}

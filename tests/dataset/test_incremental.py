@@ -185,6 +185,11 @@ def test_an_older_layout_is_replaced_and_a_foreign_folder_refused(
     build(prepared, A, out)
     build(prepared, A, tmp_path / "clean")
     assert files_of(out) == files_of(tmp_path / "clean")
+    # A frames table of format 2 (no franka_q column) with its episode list: read every episode again.
+    frames = pq.read_table(out / "data/frames.parquet")
+    pq.write_table(frames.drop_columns(["franka_q"]), out / "data/frames.parquet")
+    build(prepared, A, out)
+    assert files_of(out) == files_of(tmp_path / "clean")
 
     foreign = tmp_path / "notes"
     foreign.mkdir()
