@@ -126,6 +126,7 @@ stages:
     - motiontrans/robots/hand_units.py
     - motiontrans/robots/kinematics.py
     - motiontrans/robots/params.py
+    - motiontrans/robots/portable.py
     - motiontrans/robots/tree.py
     - motiontrans/robots/urdf.py
     - motiontrans/workspace.py
