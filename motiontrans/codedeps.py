@@ -21,6 +21,7 @@ import ast
 from collections.abc import Iterator
 from functools import lru_cache
 from pathlib import Path
+from typing import TypeGuard
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 PROJECT_PACKAGES = ("motiontrans", "stages", "commands")
@@ -39,7 +40,7 @@ def _is_project(name: str) -> bool:
     return name.split(".", 1)[0] in PROJECT_PACKAGES
 
 
-def _names_a_module(value: object) -> bool:
+def _names_a_module(value: object) -> TypeGuard[str]:
     """A dotted name of the project: prose that happens to start with a package name is not."""
     return (
         isinstance(value, str)
