@@ -10,14 +10,18 @@ time limit, workers, transport: the model in this process or through a policy se
 
 from __future__ import annotations
 
-import dataclasses
-from pathlib import Path
+from motiontrans.policy.kernels import pin_cpu_kernels
 
-import typer
+pin_cpu_kernels()  # before the first import of torch (below): the same float bits on any AVX2 machine
 
-from motiontrans.errors import MotionTransError
-from motiontrans.evaluate.run import EvaluateConfig, ReplayInputs
-from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config
+import dataclasses  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import typer  # noqa: E402
+
+from motiontrans.errors import MotionTransError  # noqa: E402
+from motiontrans.evaluate.run import EvaluateConfig, ReplayInputs  # noqa: E402
+from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config  # noqa: E402
 
 PARAMS_SECTION = "evaluate"
 CONFIG_CLASS = EvaluateConfig

@@ -8,14 +8,18 @@ the same shards. ``finetune.from_scratch`` is the paper's from-scratch baseline.
 
 from __future__ import annotations
 
-from pathlib import Path
+from motiontrans.policy.kernels import pin_cpu_kernels
 
-import typer
+pin_cpu_kernels()  # before the first import of torch (below): the same float bits on any AVX2 machine
 
-from motiontrans.errors import MotionTransError
-from motiontrans.train.finetune import FinetuneConfig
-from motiontrans.train.state import default_state_dir
-from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config
+from pathlib import Path  # noqa: E402
+
+import typer  # noqa: E402
+
+from motiontrans.errors import MotionTransError  # noqa: E402
+from motiontrans.train.finetune import FinetuneConfig  # noqa: E402
+from motiontrans.train.state import default_state_dir  # noqa: E402
+from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config  # noqa: E402
 
 PARAMS_SECTION = "finetune"
 CONFIG_CLASS = FinetuneConfig

@@ -9,17 +9,21 @@ killed run rerun with the same params continues from ``--state`` (see motiontran
 
 from __future__ import annotations
 
-from pathlib import Path
+from motiontrans.policy.kernels import pin_cpu_kernels
 
-import typer
+pin_cpu_kernels()  # before the first import of torch (below): the same float bits on any AVX2 machine
 
-from motiontrans.dataset.images import ImageTransform
-from motiontrans.dataset.loader import LoaderConfig
-from motiontrans.dataset.prepare import PrepareConfig
-from motiontrans.errors import MotionTransError
-from motiontrans.train.config import TrainConfig
-from motiontrans.train.state import default_state_dir
-from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config
+from pathlib import Path  # noqa: E402
+
+import typer  # noqa: E402
+
+from motiontrans.dataset.images import ImageTransform  # noqa: E402
+from motiontrans.dataset.loader import LoaderConfig  # noqa: E402
+from motiontrans.dataset.prepare import PrepareConfig  # noqa: E402
+from motiontrans.errors import MotionTransError  # noqa: E402
+from motiontrans.train.config import TrainConfig  # noqa: E402
+from motiontrans.train.state import default_state_dir  # noqa: E402
+from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config  # noqa: E402
 
 PARAMS_SECTION = "train"
 CONFIG_CLASS = TrainConfig
