@@ -143,13 +143,29 @@ def index(repo: Path, bucket_size: int) -> float:
     )
 
 
+def make_repo(path: Path, cache_type: str | None) -> Path:
+    """A DAG repo; ``cache_type``: DVC's ``cache.type`` (e.g. ``hardlink``), None for DVC's default."""
+    repo = dagrepo.create_repo(path)
+    if cache_type:
+        dagrepo.dvc(repo, "config", "cache.type", cache_type)
+        dagrepo.commit(repo, f"cache.type {cache_type}")
+    return repo
+
+
 def measure(
-    n: int, workdir: Path, calibration: Path, repeats: int, bucket_size: int, out: dict[str, Any]
+    n: int,
+    workdir: Path,
+    calibration: Path,
+    repeats: int,
+    bucket_size: int,
+    out: dict[str, Any],
+    cache_type: str | None = None,
 ) -> None:
     """Fill ``out`` with the figures at N = ``n`` (as far as it gets, if something fails)."""
     log(f"--- N = {n}")
     out.update(sessions=n, human=n // 2, robot=n - n // 2, bucket_size=bucket_size)
-    repo = dagrepo.create_repo(workdir / f"n{n}")
+    out["cache_type"] = cache_type or "default"
+    repo = make_repo(workdir / f"n{n}", cache_type)
     raw = repo / dagrepo.RAW_DIR
     out["write_raw_s"], _ = timed(lambda: write_sessions(raw, calibration, n))
     out["index_s"] = index(repo, bucket_size)
@@ -282,6 +298,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", default="10,100,1000,3213", help="comma-separated session counts")
     parser.add_argument("--bucket-size", type=int, default=DEFAULT_BUCKET_SIZE, help="sessions per bucket")
+    parser.add_argument("--cache-type", default=None, help="DVC cache.type for the repos (default: DVC's)")
     parser.add_argument("--fullres", type=int, default=0, help="1280x720 sessions to build (0: skip)")
     parser.add_argument("--fullres-frames", type=int, default=30, help="frames per 1280x720 session")
     parser.add_argument("--repeats", type=int, default=2, help="no-op status/repro runs (best taken)")
@@ -308,7 +325,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         for n in sizes:
             try:
                 result["sizes"][str(n)] = {}
-                measure(n, workdir, calibration, args.repeats, args.bucket_size, result["sizes"][str(n)])
+                measure(
+                    n,
+                    workdir,
+                    calibration,
+                    args.repeats,
+                    args.bucket_size,
+                    result["sizes"][str(n)],
+                    args.cache_type,
+                )
             except (RuntimeError, subprocess.SubprocessError, OSError) as exc:
                 # Record how far this size got and go on: the JSON still says what was reached.
                 result.setdefault("errors", {})[str(n)] = str(exc)[-4000:]
