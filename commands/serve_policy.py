@@ -9,20 +9,16 @@ The protocol: :mod:`motiontrans.deploy.protocol`; the robot side: ``docs/deploym
 
 from __future__ import annotations
 
-from motiontrans.policy.kernels import pin_cpu_kernels
+import asyncio
+import os
+import signal
+from pathlib import Path
+from typing import Annotated
 
-pin_cpu_kernels()  # before the first import of torch: the same float bits as the evaluate stage
+import typer
 
-import asyncio  # noqa: E402
-import os  # noqa: E402
-import signal  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Annotated  # noqa: E402
-
-import typer  # noqa: E402
-
-from motiontrans.deploy.server import DEFAULT_HOST, DEFAULT_PORT, TOKEN_ENV  # noqa: E402
-from motiontrans.deploy.wire import MAX_MESSAGE_BYTES  # noqa: E402
+from motiontrans.deploy.server import DEFAULT_HOST, DEFAULT_PORT, TOKEN_ENV
+from motiontrans.deploy.wire import MAX_MESSAGE_BYTES
 
 
 def serve_policy(
