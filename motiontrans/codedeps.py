@@ -49,9 +49,25 @@ def _names_a_module(value: object) -> TypeGuard[str]:
     )
 
 
-def imports(path: Path, root: Path = PROJECT_ROOT) -> Iterator[tuple[str, int]]:
+def _imported_by_name(node: ast.Call) -> str | None:
+    """The literal module name of ``importlib.import_module("...")`` / ``import_module("...")``."""
+    if not node.args:
+        return None
+    func = node.func
+    named = (isinstance(func, ast.Attribute) and func.attr == "import_module") or (
+        isinstance(func, ast.Name) and func.id == "import_module"
+    )
+    first = node.args[0]
+    return first.value if named and isinstance(first, ast.Constant) and isinstance(first.value, str) else None
+
+
+def imports(
+    path: Path, root: Path = PROJECT_ROOT, *, literal_names: bool = True
+) -> Iterator[tuple[str, int]]:
     """(absolute module name, line) of every import in a source file; ``from a import b`` yields
-    ``a`` and ``a.b``; string literals naming project modules count (see the module docstring)."""
+    ``a`` and ``a.b`` (``b`` may be a submodule); ``import_module("...")`` with a literal name
+    counts, and with ``literal_names`` so does any string literal naming a project module (see the
+    module docstring; the layout rules in ``tests/test_layout.py`` leave those out)."""
     tree = ast.parse(path.read_text(), filename=str(path))
     package = module_name(path, root).split(".")
     if path.name != "__init__.py":
@@ -70,7 +86,9 @@ def imports(path: Path, root: Path = PROJECT_ROOT) -> Iterator[tuple[str, int]]:
             for alias in node.names:
                 if alias.name != "*":
                     yield f"{module}.{alias.name}", node.lineno
-        elif isinstance(node, ast.Constant) and _names_a_module(node.value):
+        elif isinstance(node, ast.Call) and (name := _imported_by_name(node)) is not None:
+            yield name, node.lineno
+        elif literal_names and isinstance(node, ast.Constant) and _names_a_module(node.value):
             yield node.value, node.lineno
 
 

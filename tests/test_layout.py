@@ -16,13 +16,13 @@ Imports are found at module level and inside functions, absolute and relative, p
 
 from __future__ import annotations
 
-import ast
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import yaml
 
+from motiontrans import codedeps
 from motiontrans.buckets import PIPELINES_DIR
 from motiontrans.codedeps import TRIVIAL_PACKAGE_ROOTS, import_closure
 from motiontrans.index import load_index
@@ -35,45 +35,10 @@ SIM_STAGES = frozenset({"stages/synth.py", "stages/evaluate.py"})
 CODE_ROOTS = ("motiontrans/", "stages/", "commands/")
 
 
-def _module_name(path: Path, root: Path) -> str:
-    parts = list(path.relative_to(root).with_suffix("").parts)
-    if parts[-1] == "__init__":
-        parts.pop()
-    return ".".join(parts)
-
-
 def imports(path: Path, root: Path = ROOT) -> Iterator[tuple[str, int]]:
-    """(absolute module name, line) of every import in a source file; ``from a import b`` yields
-    ``a`` and ``a.b`` (``b`` may be a submodule)."""
-    tree = ast.parse(path.read_text(), filename=str(path))
-    package = _module_name(path, root).split(".")
-    if path.name != "__init__.py":
-        package = package[:-1]
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            for alias in node.names:
-                yield alias.name, node.lineno
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package[: len(package) - node.level + 1]
-                module = ".".join([*base, node.module] if node.module else base)
-            else:
-                module = node.module or ""
-            yield module, node.lineno
-            for alias in node.names:
-                if alias.name != "*":
-                    yield f"{module}.{alias.name}", node.lineno
-        elif (
-            isinstance(node, ast.Call)
-            and (
-                (isinstance(node.func, ast.Attribute) and node.func.attr == "import_module")
-                or (isinstance(node.func, ast.Name) and node.func.id == "import_module")
-            )
-            and node.args
-            and isinstance(node.args[0], ast.Constant)
-            and isinstance(node.args[0].value, str)
-        ):
-            yield node.args[0].value, node.lineno
+    """The imports the layout rules look at: real imports and ``import_module`` with a literal name
+    (``motiontrans.codedeps.imports`` without its string-literal rule)."""
+    return codedeps.imports(path, root, literal_names=False)
 
 
 def _within(module: str, package: str) -> bool:
