@@ -66,13 +66,19 @@ def register(app: typer.Typer) -> None:
     @app.command("prepare")
     def prepare_command(
         ingest: Path = typer.Option(
-            ..., "--ingest", help="The session's ingest folder (ingest/<id>; with --bucket: ingest/)."
+            ...,
+            "--ingest",
+            help="The session's ingest folder (ingest/<id>; with --bucket: the bucket's folder).",
         ),
         retarget: Path = typer.Option(
-            ..., "--retarget", help="The session's retarget folder (retarget/<id>; with --bucket: retarget/)."
+            ...,
+            "--retarget",
+            help="The session's retarget folder (retarget/<id>; with --bucket: the bucket's).",
         ),
         out: Path = typer.Option(
-            ..., "--out", help="Prepared episode folder to write (prepared/<id>; with --bucket: prepared/)."
+            ...,
+            "--out",
+            help="Prepared episode folder to write (prepared/<id>; with --bucket: the bucket's).",
         ),
         bucket: Path | None = typer.Option(
             None, "--bucket", exists=True, dir_okay=False, help="A bucket manifest: prepare all its episodes."

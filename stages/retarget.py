@@ -233,7 +233,7 @@ def register(app: typer.Typer) -> None:
     def retarget_command(
         session: Path | None = typer.Argument(None, help="One ingested session folder (ingest/<id>)."),
         out: Path = typer.Option(
-            ..., "--out", help="Output folder for this session (retarget/<id>; with --bucket: retarget/)."
+            ..., "--out", help="Output folder for this session (retarget/<id>; with --bucket: the bucket's)."
         ),
         bucket: Path | None = typer.Option(
             None,
@@ -243,7 +243,7 @@ def register(app: typer.Typer) -> None:
             help="A bucket manifest: retarget all its episodes.",
         ),
         ingest: Path | None = typer.Option(
-            None, "--ingest", help="With --bucket: the ingest folder (ingest/)."
+            None, "--ingest", help="With --bucket: the bucket's ingest folder."
         ),
         calibration: Path | None = typer.Option(
             None,
