@@ -3,8 +3,8 @@ experiments, one ``dvc exp run --queue -n <experiment>-s<seed> -S ... <target>``
 
 The baseline commit must hold the preset's data params (synth), built: the experiments only
 override what follows from them (``--print-preset`` shows both parts). ``--dry-run`` prints the
-commands and runs nothing; ``--start`` starts the queue after filling it (``dvc queue start -j 1``:
-one run at a time, each evaluation already uses both cores).
+commands and runs nothing; ``--start`` starts the queue after filling it with ``--jobs`` workers
+(``dvc queue start -j N``; the preset runs each experiment in one process, so 2 on 2 cores).
 """
 
 from __future__ import annotations
@@ -26,9 +26,8 @@ def register(app: typer.Typer) -> None:
             None, "--seeds", help="Comma-separated training seeds (default 0,1,2)."
         ),
         dry_run: bool = typer.Option(False, "--dry-run", help="Print the commands only."),
-        start: bool = typer.Option(
-            False, "--start", help="Start the queue afterwards (dvc queue start -j 1)."
-        ),
+        start: bool = typer.Option(False, "--start", help="Start the queue afterwards (dvc queue start)."),
+        jobs: int = typer.Option(2, "--jobs", min=1, help="Queue workers for --start (dvc queue start -j)."),
         params: Path = typer.Option(Path("params.yaml"), "--params", help="The baseline's params.yaml."),
         repo: Path = typer.Option(Path("."), "--repo", help="The DVC repository."),
         print_preset: bool = typer.Option(
@@ -72,7 +71,7 @@ def register(app: typer.Typer) -> None:
                 if not dry_run:
                     run_command(argv, repo)
             if start and not dry_run:
-                run_command(["dvc", "queue", "start", "-j", "1"], repo)
-                typer.echo("dvc queue start -j 1")
+                run_command(["dvc", "queue", "start", "-j", str(jobs)], repo)
+                typer.echo(f"dvc queue start -j {jobs}")
         except MotionTransError as exc:
             raise fail(exc) from exc

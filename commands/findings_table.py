@@ -33,16 +33,27 @@ def register(app: typer.Typer) -> None:
             None, "--seeds", help="Comma-separated training seeds (default 0,1,2)."
         ),
         title: str = typer.Option("Findings in simulation", "--title", help="Heading (e.g. the card used)."),
+        save_dir: Path | None = typer.Option(
+            None, "--save-dir", help="Also copy the metrics read to DIR/<run>/<path> (for --from-dir)."
+        ),
     ) -> None:
         """Build the findings table from the experiments' metrics (fails on a missing experiment)."""
         from motiontrans.findings.experiments import ROWS, parse_list, parse_seeds, row
-        from motiontrans.findings.results import build_findings, directory_source, dvc_source, write_findings
+        from motiontrans.findings.results import (
+            build_findings,
+            directory_source,
+            dvc_source,
+            save_metrics,
+            write_findings,
+        )
 
         try:
             source = directory_source(from_dir) if from_dir is not None else dvc_source(repo, rev)
             chosen = tuple(row(key) for key in parse_list(rows)) or ROWS
             findings = build_findings(source, rows=chosen, seeds=parse_seeds(seeds), title=title)
             write_findings(findings, out, None if no_plot else plot)
+            if save_dir is not None:
+                save_metrics(source, save_dir, chosen, parse_seeds(seeds))
         except MotionTransError as exc:
             raise fail(exc) from exc
         typer.echo(findings.markdown, nl=False)

@@ -10,6 +10,14 @@ by side in ``dvc exp show``.
 
 The means are over tasks (each task weighs the same, as in the paper's tables), separately for the
 human tasks (the zero-shot figure) and the robot tasks. A side with no task evaluated has null means.
+
+The sim evaluation (``release_heights=True``) adds two keys per task, from the rollouts' traces
+(:func:`release_height`; the real-robot sheet has no trace and writes the layout above)::
+
+    "tasks": {<task>: {..., "release_height_m", "releases"}}
+
+``releases``: how many rollouts released the task's held object; ``release_height_m``: the mean
+release height over those rollouts (null when none did, and for every task that is no pick-place).
 """
 
 from __future__ import annotations
@@ -19,11 +27,34 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from motiontrans.io import write_bytes_atomic, write_json_atomic
-from motiontrans.sim.progress import ProgressReport
+from motiontrans.sim.progress import ProgressReport, Trace
 from motiontrans.sim.tasks import TASKS
+from motiontrans.sim.tasks.base import Task
+from motiontrans.sim.tasks.common import object_bottom
 
 METRICS_VERSION = 1
+# Height of the table top in the sim world (motiontrans.sim.scenes: the table's top is at z = 0;
+# prop placements and the rubrics' support and rim heights are measured from it).
+TABLE_TOP_Z = 0.0
+
+
+def release_height(task: Task, trace: Trace | None) -> float | None:
+    """Placement height (m) of a pick-place task's held object (its ``object`` role): the height
+    above the table top of the object's lowest point (:func:`~motiontrans.sim.tasks.common.object_bottom`
+    of its pose) at the tick the hand lets it go, the last tick of the last held interval of that
+    object in the trace. None when the task is no pick-place, the object was never held, or it is
+    still held at the trace's end."""
+    if trace is None or task.skill != "pick_place" or len(trace) == 0:
+        return None
+    obj = task.prop("object")
+    held = trace.held_mask(obj.name)
+    if not held.any() or held[-1]:
+        return None
+    last = int(np.flatnonzero(held)[-1])  # the last held tick; the one after it is released
+    return object_bottom(obj, trace.poses[obj.name][last]) - TABLE_TOP_Z
 
 
 @dataclass(frozen=True)
@@ -35,6 +66,7 @@ class RolloutOutcome:
     report: ProgressReport
     failure: str = ""  # "" when successful; else a short reason ("timeout", "unreachable", ...)
     extra: Mapping[str, Any] = field(default_factory=dict)
+    release_height_m: float | None = None  # release_height of the rollout's trace (sim only)
 
     @property
     def success(self) -> bool:
@@ -49,8 +81,9 @@ def _mean(values: list[float]) -> float | None:
     return sum(values) / len(values) if values else None
 
 
-def summarize(outcomes: Iterable[RolloutOutcome]) -> dict[str, Any]:
-    """The metrics.json mapping of a set of rollouts (tasks sorted by name)."""
+def summarize(outcomes: Iterable[RolloutOutcome], *, release_heights: bool = False) -> dict[str, Any]:
+    """The metrics.json mapping of a set of rollouts (tasks sorted by name); ``release_heights``:
+    with each task's ``release_height_m`` and ``releases`` (see the module docstring)."""
     by_task: dict[str, list[RolloutOutcome]] = {}
     for outcome in outcomes:
         by_task.setdefault(outcome.task, []).append(outcome)
@@ -63,6 +96,10 @@ def summarize(outcomes: Iterable[RolloutOutcome]) -> dict[str, Any]:
             "sr": sum(r.success for r in rows) / len(rows),
             "score": sum(r.score for r in rows) / len(rows),
         }
+        if release_heights:
+            heights = [r.release_height_m for r in rows if r.release_height_m is not None]
+            tasks[name]["release_height_m"] = _mean(heights)
+            tasks[name]["releases"] = len(heights)
     mean: dict[str, Any] = {}
     for side in ("human", "robot"):
         chosen = [t for t in tasks.values() if t["embodiment"] == side]
@@ -72,9 +109,11 @@ def summarize(outcomes: Iterable[RolloutOutcome]) -> dict[str, Any]:
     return {"version": METRICS_VERSION, "mean": mean, "tasks": tasks}
 
 
-def write_metrics(path: Path | str, outcomes: Iterable[RolloutOutcome]) -> dict[str, Any]:
+def write_metrics(
+    path: Path | str, outcomes: Iterable[RolloutOutcome], *, release_heights: bool = False
+) -> dict[str, Any]:
     """Write metrics.json atomically (sorted keys, so equal results give equal bytes)."""
-    metrics = summarize(outcomes)
+    metrics = summarize(outcomes, release_heights=release_heights)
     write_json_atomic(Path(path), metrics)
     return metrics
 

@@ -1,7 +1,7 @@
 """One rollout: a policy drives ``MotionTrans-v0`` through the deployment's control loop
 (``motiontrans.deploy.loop.ControlLoop``: chunk executor, safety box, watchdog) on virtual time,
 with the sync planner, until success, an unreachable command or the time limit; the task's rubric
-scores the trace.
+scores the trace; the trace also gives the rollout's release height (``metrics.release_height``).
 
 The sim robot is one :class:`~motiontrans.deploy.robot.RobotInterface`
 (:class:`~motiontrans.evaluate.sim_robot.SimRobot`), so what runs here is what runs on the lab's
@@ -19,7 +19,7 @@ from typing import Any
 from motiontrans.deploy.loop import ControlLoop, EpisodeLog, LoopConfig
 from motiontrans.deploy.robot import ManualClock
 from motiontrans.errors import MotionTransError
-from motiontrans.evaluate.metrics import RolloutOutcome
+from motiontrans.evaluate.metrics import RolloutOutcome, release_height
 from motiontrans.evaluate.policies import EvaluationPolicy
 from motiontrans.evaluate.sim_robot import RolloutSink, SimRobot, UnreachableStartError
 from motiontrans.sim.env import MotionTransEnv
@@ -88,7 +88,12 @@ def run_rollout(
         raise PolicyFailedError(f"{task.name} #{index}: {errors[0].detail.get('error', '')}")
     final: ProgressReport = robot.info["report"]
     outcome = RolloutOutcome(
-        task.name, index, final, robot.info["failure"], {"label": label} if label else {}
+        task.name,
+        index,
+        final,
+        robot.info["failure"],
+        {"label": label} if label else {},
+        release_height_m=release_height(task, env.trace),
     )
     plans = log.of_kind("plan")
     policy_s = sum(float(e.detail.get("round_trip_ms", 0.0)) for e in plans) / 1e3

@@ -4,9 +4,12 @@ outputs of one policy's evaluation folder.
 Outputs (``out_dir``):
 
 - ``metrics.json`` — :mod:`motiontrans.evaluate.metrics` (SR and Score per task and the human /
-  robot means);
+  robot means; per task also the mean release height of the held object and how many rollouts
+  released it);
 - ``rollouts.parquet`` — one row per rollout (:data:`ROLLOUT_SCHEMA`), the same bytes for equal
-  runs;
+  runs; ``release_height_m``: the placement height of a pick-place task's object
+  (:func:`motiontrans.evaluate.metrics.release_height`), null when it was never released or the
+  task is no pick-place;
 - ``timings.parquet`` — the measured times of each rollout (:data:`TIMING_SCHEMA`: wall time and its
   render / physics / IK / policy parts), keyed like ``rollouts.parquet`` by (task, index,
   session_id). Times differ between equal runs, so they live apart from the DVC outputs: this file
@@ -363,6 +366,7 @@ ROLLOUT_SCHEMA = pa.schema(
         ("steps", pa.int64()),
         ("plans", pa.int64()),
         ("failure", pa.string()),
+        ("release_height_m", pa.float64()),  # nullable: no release (metrics.release_height)
     ]
 )
 # Wall-clock seconds of each rollout; measured, so never part of a DVC output (see the docstring).
@@ -403,6 +407,7 @@ def rollout_rows(config: EvaluateConfig, results: Sequence[JobResult]) -> pa.Tab
                 "steps": r.result.steps,
                 "plans": r.result.plans,
                 "failure": o.failure,
+                "release_height_m": o.release_height_m,
             }
         )
     return pa.Table.from_pylist(rows, schema=ROLLOUT_SCHEMA)
@@ -540,11 +545,11 @@ def evaluate(
         header += (
             f", seed set {config.seed_set}, scene {config.scene}, {config.arrangements} arrangements a task"
         )
-    if config.record:
-        recordings = out / ROLLOUTS_DIR
-        recordings.mkdir(parents=True, exist_ok=True)
-        for stale in recordings.glob("*.mcap"):  # a rerun writes the current set only
-            os.unlink(stale)
+    # The folder exists (empty) with evaluate.record off as well: the stages declare it an output.
+    recordings = out / ROLLOUTS_DIR
+    recordings.mkdir(parents=True, exist_ok=True)
+    for stale in recordings.glob("*.mcap"):  # a rerun writes the current set only
+        os.unlink(stale)
     todo = jobs(config, replay)
     if not todo:
         raise ConfigError(f"evaluate: nothing to roll out for tasks {', '.join(config.tasks)}")
@@ -555,7 +560,7 @@ def evaluate(
             spec = dataclasses.replace(spec, url=server.url)
         results = list(run_jobs(config, spec, out, todo))
     outcomes: list[RolloutOutcome] = [r.result.outcome for r in results]
-    metrics = write_metrics(out / "metrics.json", outcomes)
+    metrics = write_metrics(out / "metrics.json", outcomes, release_heights=True)
     write_parquet_atomic(out / "rollouts.parquet", rollout_rows(config, results))
     timings = timing_rows(results)
     write_parquet_atomic(out / TIMINGS_FILE, timings)

@@ -78,29 +78,32 @@ PAPER_SIM = Preset(
     data=(
         ("synth.tasks", list(HUMAN_TASKS + ROBOT_TASKS)),
         ("synth.episodes", 20),
-        ("synth.width", 640),
-        ("synth.height", 360),
+        ("synth.width", 320),  # the prepared 224x224 crop is upscaled; the policy sees 64x64
+        ("synth.height", 180),
         ("synth.robot_demos", {task: FEW_SHOT_DEMOS for task in HUMAN_TASKS}),
     ),
     run=(
         ("loader.exclude_robot_tasks", list(HUMAN_TASKS)),  # zero-shot: no robot data of human tasks
         ("loader.stats_source", "selection"),  # normalise over what is trained on (paper: unified)
-        ("train.steps", 2000),
+        ("train.steps", 1000),
         ("train.batch_size", 16),
-        ("train.warmup_steps", 100),
+        ("train.warmup_steps", 50),
         ("train.checkpoint_every", 500),
         ("finetune.steps", 300),
         ("finetune.batch_size", 16),
         ("finetune.warmup_steps", 30),
         ("finetune.checkpoint_every", 300),
         ("evaluate.arrangements", 10),  # paper: 10 rollouts a task, a new arrangement each
-        ("evaluate.workers", 2),
+        ("evaluate.width", 320),  # the frame the data was recorded at (the crop scales with it)
+        ("evaluate.height", 180),
+        ("evaluate.workers", 1),  # one process per run: `dvc queue start -j 2` runs two runs at once
+        ("evaluate.record", False),  # no MCAP per rollout: the table reads metrics.json only
     ),
     description=(
-        "11 tasks (5 human, 6 robot) x 20 episodes at 640x360 (calibration sessions at 1280x720), "
+        "11 tasks (5 human, 6 robot) x 20 episodes at 320x180 (calibration sessions at 1280x720), "
         "plus 20 robot demos of each human task for few-shot finetuning; the small CNN policy at "
-        "64x64 input (params.yaml policy section), 2000 training steps of batch 16; finetuning 300 "
-        "steps; 10 held-out arrangements per task"
+        "64x64 input (params.yaml policy section), 1000 training steps of batch 16; finetuning 300 "
+        "steps; 10 held-out arrangements per task, rendered at 320x180"
     ),
 )
 
@@ -376,9 +379,14 @@ def queue_command(exp: Experiment, seed: int, preset: Preset = PAPER_SIM) -> lis
 def queue_commands(
     experiments: Sequence[Experiment] = EXPERIMENTS, seeds: Sequence[int] = SEEDS, preset: Preset = PAPER_SIM
 ) -> list[list[str]]:
-    """Every run, seed-major: all experiments of seed 0 first, so a partial set has whole seeds,
-    and the cotrained run of a seed precedes the few-shot runs that reuse its training (run cache)."""
-    return [queue_command(exp, seed, preset) for seed in seeds for exp in experiments]
+    """Every run: the trained (default-evaluation) experiments first, then the finetuned ones; each
+    group seed-major, so a partial set has whole seeds. With several queue workers, every
+    cotrained run then ends before a finetuning run that reuses its training (run cache) starts."""
+    phases = [
+        [e for e in experiments if e.evaluation == "default"],
+        [e for e in experiments if e.evaluation != "default"],
+    ]
+    return [queue_command(exp, seed, preset) for phase in phases for seed in seeds for exp in phase]
 
 
 def shell_line(argv: Sequence[str]) -> str:

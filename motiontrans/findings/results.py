@@ -107,6 +107,30 @@ def dvc_source(repo: Path, rev: str | None = None) -> MetricsSource:
     return read
 
 
+def save_metrics(
+    source: MetricsSource, root: Path, rows: Sequence[Row] = ROWS, seeds: Sequence[int] = SEEDS
+) -> list[Path]:
+    """Copy the metrics the rows read into ``root/<run>/<metrics path>`` (the layout
+    :func:`directory_source` reads), so a table can be rebuilt where the experiments are not; a
+    missing run is a :class:`MissingExperimentError` and nothing is written."""
+    wanted: dict[tuple[str, str], Mapping[str, Any]] = {}
+    for r in rows:
+        exp = experiment(r.experiment)
+        metrics_path = EVALUATIONS.get(exp.evaluation).metrics
+        for seed in seeds:
+            run = exp.run_name(seed)
+            metrics = source(run, metrics_path)
+            if metrics is None:
+                raise MissingExperimentError(run, metrics_path, "findings-table --save-dir")
+            wanted[(run, metrics_path)] = metrics
+    written = []
+    for (run, metrics_path), metrics in sorted(wanted.items()):
+        path = root / run / metrics_path
+        write_bytes_atomic(path, (json.dumps(metrics, indent=2, sort_keys=True) + "\n").encode())
+        written.append(path)
+    return written
+
+
 # --- rows --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class RowResult:
@@ -115,6 +139,11 @@ class RowResult:
     score: Estimate
     rollouts: int  # over the row's tasks and seeds
     seeds: tuple[int, ...]
+    # the row's one task (the mechanism study): mean +- SE over the seeds whose rollouts released
+    # the object of the per-seed mean release height (evaluate.metrics release_height_m), and the
+    # releases behind it; None when no seed's metrics carry one
+    release_height: Estimate | None = None
+    releases: int = 0
 
 
 def _exact_mean(values: Sequence[float]) -> float:
@@ -125,6 +154,8 @@ def row_result(row: Row, source: MetricsSource, seeds: Sequence[int], where: str
     exp = experiment(row.experiment)
     metrics_path = EVALUATIONS.get(exp.evaluation).metrics
     srs, scores, rollouts = [], [], 0
+    heights: list[float] = []
+    releases = 0
     for seed in seeds:
         run = exp.run_name(seed)
         metrics = source(run, metrics_path)
@@ -141,7 +172,11 @@ def row_result(row: Row, source: MetricsSource, seeds: Sequence[int], where: str
         srs.append(_exact_mean([float(t["sr"]) for t in tasks]))
         scores.append(_exact_mean([float(t["score"]) for t in tasks]))
         rollouts += sum(int(t["rollouts"]) for t in tasks)
-    return RowResult(row, estimate(srs), estimate(scores), rollouts, tuple(seeds))
+        if row.task is not None and tasks[0].get("release_height_m") is not None:
+            heights.append(float(tasks[0]["release_height_m"]))
+            releases += int(tasks[0].get("releases", 0))
+    height = estimate(heights) if heights else None
+    return RowResult(row, estimate(srs), estimate(scores), rollouts, tuple(seeds), height, releases)
 
 
 # --- claims ------------------------------------------------------------------------------------
@@ -196,6 +231,15 @@ def _fmt(value: float | None, metric: str) -> str:
     return f"{100 * value:.1f}%" if metric == "sr" else f"{value:.3f}"
 
 
+def fmt_height(r: RowResult) -> str:
+    """The release height in cm (mean ± SE over seeds, the releases behind it), or "-"."""
+    e = r.release_height
+    if e is None:
+        return "-"
+    se = "n/a" if e.se is None else f"{100 * e.se:.1f}"
+    return f"{100 * e.mean:.1f} ± {se} ({r.releases})"
+
+
 def fmt_estimate(e: Estimate, metric: str) -> str:
     se = "n/a" if e.se is None else _fmt(e.se, metric)
     return f"{_fmt(e.mean, metric)} ± {se}"
@@ -230,16 +274,20 @@ def render_markdown(
         f"Preset `{preset.name}`: {preset.description}. Training seeds {seeds} (train.seed and "
         "finetune.seed). Figures: mean ± standard error over the seeds (SE = s / sqrt(n), s the "
         "Bessel-corrected sample SD of the per-seed figures; each seed's figure is the mean over the "
-        "row's tasks). Rollouts: the rollouts behind the figure, over its tasks and seeds.",
+        "row's tasks). Rollouts: the rollouts behind the figure, over its tasks and seeds. Release "
+        "height (rows of one pick-place task): the height of the object's lowest point above the "
+        "table where the hand let it go, in cm, mean ± SE over the seeds' means (the releases "
+        "behind it in brackets).",
         "",
-        "| claim | row | paper Score | paper SR | Score | SR | seeds | rollouts |",
-        "|---|---|---|---|---|---|---|---|",
+        "| claim | row | paper Score | paper SR | Score | SR | release height (cm) | seeds | rollouts |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         p = r.row.paper
         lines.append(
             f"| {r.row.claim} | {r.row.label} | {_fmt(p.score, 'score')} | {_fmt(p.sr, 'sr')} | "
-            f"{fmt_estimate(r.score, 'score')} | {fmt_estimate(r.sr, 'sr')} | {len(r.seeds)} | {r.rollouts} |"
+            f"{fmt_estimate(r.score, 'score')} | {fmt_estimate(r.sr, 'sr')} | {fmt_height(r)} | "
+            f"{len(r.seeds)} | {r.rollouts} |"
         )
     lines += [
         "",

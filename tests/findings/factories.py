@@ -27,6 +27,8 @@ def metrics_for(exp: Experiment, seed: int, figures: Figures, rollouts: int = 10
         for task in names
         for sr, score in [figures(exp.name, seed, task)]
     }
+    if exp.name.startswith("bucket-"):  # the mechanism study's runs carry release heights
+        tasks["bread_bucket"].update(release_height_m=(10 + seed) / 100, releases=10 - seed)
     return {"version": 1, "mean": {}, "tasks": tasks}
 
 

@@ -63,3 +63,19 @@ def test_table_command_writes_the_table_or_names_the_missing_run(tmp_path: Path)
         "error: findings-table: experiment scratch-20-s2 has no data/evaluate/finetuned/metrics.json "
         "(not run, failed, or named otherwise)"
     ]
+
+
+def test_save_dir_copies_the_metrics_so_the_table_rebuilds_from_them(tmp_path: Path) -> None:
+    runs = write_set(tmp_path / "runs", figures)
+    saved, first, second = tmp_path / "saved", tmp_path / "a.md", tmp_path / "b.md"
+    base = ["findings-table", "--no-plot", "--rows", "bucket-h,bucket-pad"]
+    result = CliRunner().invoke(
+        _app(), [*base, "--from-dir", str(runs), "--out", str(first), "--save-dir", str(saved)]
+    )
+    assert result.exit_code == 0, result.output
+    copied = sorted(p.relative_to(saved).as_posix() for p in saved.rglob("*.json"))
+    metrics = "data/evaluate/default/metrics.json"
+    assert copied == [f"bucket-{k}-s{s}/{metrics}" for k in ("h", "pad") for s in (0, 1, 2)]
+    again = CliRunner().invoke(_app(), [*base, "--from-dir", str(saved), "--out", str(second)])
+    assert again.exit_code == 0, again.output
+    assert second.read_text() == first.read_text()

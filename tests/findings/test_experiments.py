@@ -53,6 +53,12 @@ def test_the_set_is_seed_major_and_rows_select_their_experiments() -> None:
     every = queue_commands()
     assert len(every) == len(EXPERIMENTS) * len(SEEDS)
     assert [argv[5] for argv in every[:2]] == ["zero-shot-s0", "human-only-s0"]
+    names = [argv[5] for argv in every]
+    # every finetuning run after every training run: its training comes from the run cache
+    first_finetuned = min(i for i, argv in enumerate(every) if argv[-1].endswith("evaluate_finetuned"))
+    assert all(argv[-1] == "evaluate" for argv in every[:first_finetuned])
+    assert names[first_finetuned : first_finetuned + 2] == ["few-shot-5-s0", "scratch-5-s0"]
+    assert names.index("robot-only-s2") < first_finetuned
     chosen = experiments_for_rows(["bucket-all", "cotrained-robot", "robot-only"])
     assert [e.name for e in chosen] == ["zero-shot", "robot-only"]
 

@@ -64,9 +64,16 @@ def test_rows_have_exact_means_standard_errors_and_rollouts(metrics_dir: Path) -
     assert by_key["human-only"].sr == Estimate(0.0, 0.0, 3)
     line = (
         "| 1 | cotrained, human tasks (MotionTrans-DP) | 0.492 | 23.1% "
-        "| 0.675 ± 0.036 | 56.2% ± 3.6% | 3 | 150 |"
+        "| 0.675 ± 0.036 | 56.2% ± 3.6% | - | 3 | 150 |"
     )
     assert line in findings.markdown.splitlines()
+    pad = by_key["bucket-pad"]  # seeds' release heights 10, 11, 12 cm over 10, 9, 8 releases
+    assert pad.release_height is not None and (pad.release_height.mean, pad.releases) == (0.11, 27)
+    assert pad.release_height.se == pytest.approx(0.01 / math.sqrt(3), rel=1e-12)  # 0.1, 0.11 not exact
+    assert by_key["bucket-all"].release_height is None  # the zero-shot run's metrics carry none
+    assert "| 11.0 ± 0.6 (27) | 3 | 30 |" in next(
+        line for line in findings.markdown.splitlines() if "| H-bucket + R-pad |" in line
+    )
 
 
 def test_claims_follow_the_error_bars(metrics_dir: Path) -> None:
