@@ -33,6 +33,9 @@ def register(app: typer.Typer) -> None:
             None, "--seeds", help="Comma-separated training seeds (default 0,1,2)."
         ),
         title: str = typer.Option("Findings in simulation", "--title", help="Heading (e.g. the card used)."),
+        readme: Path | None = typer.Option(
+            None, "--readme", help="Also put the table into this file's findings-table block."
+        ),
         save_dir: Path | None = typer.Option(
             None, "--save-dir", help="Also copy the metrics read to DIR/<run>/<path> (for --from-dir)."
         ),
@@ -43,6 +46,7 @@ def register(app: typer.Typer) -> None:
             build_findings,
             directory_source,
             dvc_source,
+            embed_in_readme,
             save_metrics,
             write_findings,
         )
@@ -52,6 +56,8 @@ def register(app: typer.Typer) -> None:
             chosen = tuple(row(key) for key in parse_list(rows)) or ROWS
             findings = build_findings(source, rows=chosen, seeds=parse_seeds(seeds), title=title)
             write_findings(findings, out, None if no_plot else plot)
+            if readme is not None:
+                embed_in_readme(readme, findings.markdown)
             if save_dir is not None:
                 save_metrics(source, save_dir, chosen, parse_seeds(seeds))
         except MotionTransError as exc:

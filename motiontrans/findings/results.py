@@ -333,6 +333,30 @@ def write_plot(path: Path, results: Sequence[RowResult]) -> None:
     write_bytes_atomic(path, buf.getvalue())
 
 
+README_BEGIN = "<!-- findings-table: begin (motiontrans findings-table --readme; do not edit) -->"
+README_END = "<!-- findings-table: end -->"
+
+
+def readme_block(markdown: str, heading_level: int = 3) -> str:
+    """The table as the README carries it: between the markers, its headings moved down so that
+    its title is a heading of ``heading_level``."""
+    shift = "#" * (heading_level - 1)
+    lines = [shift + line if line.startswith("#") else line for line in markdown.splitlines()]
+    return "\n".join([README_BEGIN, *lines, README_END])
+
+
+def embed_in_readme(readme: Path, markdown: str, heading_level: int = 3) -> None:
+    """Replace the block between the markers of ``readme`` with the table (atomically)."""
+    text = readme.read_text()
+    start, end = text.find(README_BEGIN), text.find(README_END)
+    if start < 0 or end < start:
+        raise FindingsError(
+            f"{readme}: no findings-table block (a line {README_BEGIN!r}, then {README_END!r})"
+        )
+    updated = text[:start] + readme_block(markdown, heading_level) + text[end + len(README_END) :]
+    write_bytes_atomic(readme, updated.encode())
+
+
 @dataclass(frozen=True)
 class Findings:
     results: tuple[RowResult, ...]

@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from commands import findings_queue, findings_table
 from motiontrans.findings.experiments import PAPER_SIM, experiment, queue_command, shell_line
+from motiontrans.findings.results import README_BEGIN, README_END
 from tests.findings.factories import write_set
 from tests.findings.test_results import figures
 
@@ -79,3 +80,19 @@ def test_save_dir_copies_the_metrics_so_the_table_rebuilds_from_them(tmp_path: P
     again = CliRunner().invoke(_app(), [*base, "--from-dir", str(saved), "--out", str(second)])
     assert again.exit_code == 0, again.output
     assert second.read_text() == first.read_text()
+
+
+def test_readme_block_is_replaced_between_its_markers(tmp_path: Path) -> None:
+    runs = write_set(tmp_path / "runs", figures)
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# Project\n\nbefore\n{README_BEGIN}\nold table\n{README_END}\nafter\n")
+    args = ["findings-table", "--no-plot", "--rows", "bucket-h", "--from-dir", str(runs)]
+    result = CliRunner().invoke(_app(), [*args, "--out", str(tmp_path / "r.md"), "--readme", str(readme)])
+    assert result.exit_code == 0, result.output
+    text = readme.read_text()
+    assert text.startswith("# Project\n\nbefore\n") and text.endswith(f"{README_END}\nafter\n")
+    assert "old table" not in text and "\n### Findings in simulation\n" in text
+    assert "\n#### Claims\n" in text and "| 3 | H-bucket |" in text
+    readme.write_text("no block\n")
+    failed = CliRunner().invoke(_app(), [*args, "--out", str(tmp_path / "r.md"), "--readme", str(readme)])
+    assert failed.exit_code == 2 and "no findings-table block" in failed.stderr
