@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import logging
 import math
 import multiprocessing
 import os
@@ -71,6 +72,8 @@ from motiontrans.sim.episode import seed_text
 from motiontrans.sim.robot_demo import ROBOT_HZ
 from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
 from motiontrans.sim.tasks import TASKS
+
+log = logging.getLogger(__name__)
 
 # The embedded default: a few human and robot tasks of the synth set (the demo policy knows them).
 DEFAULT_TASKS = ("bread_bucket", "banana_plate", "press_stapler", "bread_pad", "press_mouse", "push_cube")
@@ -317,7 +320,7 @@ def run_jobs(
     config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None, todo: list[Job]
 ) -> Iterator[JobResult]:
     """Every rollout, in (task, index) order whatever the worker count."""
-    if config.workers == 1 or len(todo) == 1:
+    if config.workers == 1 or len(todo) <= 1:
         with one_torch_thread():
             worker = _Worker(config, spec, out_dir)
             try:
@@ -478,7 +481,8 @@ def write_contact_sheet(path: Path, results: Sequence[JobResult]) -> None:
     import cv2
 
     shown = [r for r in results if r.frames]
-    if not shown:
+    if not shown:  # still a file (a blank tile): the stages declare it an output
+        _write_png(path, np.full((32, 96, 3), 24, dtype=np.uint8))
         return
     h, w = shown[0].frames[0].shape[:2]
     sheet = np.full((len(shown) * h, 3 * w, 3), 24, dtype=np.uint8)
@@ -494,7 +498,13 @@ def write_contact_sheet(path: Path, results: Sequence[JobResult]) -> None:
                     tile, label, (3, 10), cv2.FONT_HERSHEY_SIMPLEX, 0.32, (255, 255, 255), 1, cv2.LINE_AA
                 )
             sheet[row * h : (row + 1) * h, col * w : (col + 1) * w] = tile
-    ok, png = cv2.imencode(".png", cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+    _write_png(path, sheet)
+
+
+def _write_png(path: Path, rgb: np.ndarray) -> None:
+    import cv2
+
+    ok, png = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     if not ok:
         raise RuntimeError("PNG encoding failed")
     write_bytes_atomic(path, png.tobytes())
@@ -551,8 +561,10 @@ def evaluate(
     for stale in recordings.glob("*.mcap"):  # a rerun writes the current set only
         os.unlink(stale)
     todo = jobs(config, replay)
-    if not todo:
+    if not todo and config.policy != "replay":
         raise ConfigError(f"evaluate: nothing to roll out for tasks {', '.join(config.tasks)}")
+    if not todo:  # robot tasks only: nothing is replayable, and the evaluation says so (no rows)
+        log.info("evaluate: no human episode of %s to replay: an empty evaluation", ", ".join(config.tasks))
     with contextlib.ExitStack() as stack:
         if config.policy == "model" and config.transport == "server" and not config.server_url:
             assert spec.checkpoint is not None

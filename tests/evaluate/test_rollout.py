@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import polars as pl
 import pytest
@@ -10,7 +11,14 @@ import pytest
 from motiontrans.evaluate.policies import PolicySpec, make_policy
 from motiontrans.evaluate.recording import RolloutRecorder
 from motiontrans.evaluate.rollout import run_rollout
-from motiontrans.evaluate.run import TIMINGS_FILE, EvaluateConfig, evaluate, table_markdown, timing_summary
+from motiontrans.evaluate.run import (
+    TIMINGS_FILE,
+    EvaluateConfig,
+    ReplayInputs,
+    evaluate,
+    table_markdown,
+    timing_summary,
+)
 from motiontrans.recording import validate_file
 from motiontrans.sim.env import FAILURE_TIMEOUT, MotionTransEnv
 
@@ -83,3 +91,18 @@ def test_evaluation_folder(tmp_path) -> None:
     with_replay = table_markdown(metrics, "h", {"tasks": {"press_stapler": {"sr": 0.5}}})
     assert "| press_stapler | human | 1 | 1.00 | 1.000 | 0.50 |" in with_replay
     assert "| press_mouse | robot | 1 | 1.00 | 1.000 | - |" in with_replay
+
+
+def test_replay_of_robot_tasks_only_is_an_empty_evaluation(tmp_path: Path) -> None:
+    """No human episode to replay (a robot-only experiment): every declared output, no rows."""
+    folders = [tmp_path / name for name in ("prepared", "raw", "calibration")]
+    for folder in folders:
+        folder.mkdir()
+    config = EvaluateConfig(policy="replay", tasks=("push_cube",), record=False, width=48, height=27)
+    result = evaluate(config, tmp_path / "out", replay=ReplayInputs(*folders))
+    assert result.results == [] and result.metrics["tasks"] == {}
+    assert result.metrics["mean"]["human_tasks"] == 0 and result.metrics["mean"]["human_sr"] is None
+    out = tmp_path / "out"
+    assert pl.read_parquet(out / "rollouts.parquet").height == 0
+    assert (out / "contact_sheet.png").read_bytes()[:4] == b"\x89PNG" and (out / "tasks.png").is_file()
+    assert list((out / "rollouts").iterdir()) == []
