@@ -4,7 +4,8 @@ experiments, one ``dvc exp run --queue -n <experiment>-s<seed> -S ... <target>``
 The baseline commit must hold the preset's data params (synth), built: the experiments only
 override what follows from them (``--print-preset`` shows both parts). ``--dry-run`` prints the
 commands and runs nothing; ``--start`` starts the queue after filling it with ``--jobs`` workers
-(``dvc queue start -j N``; the preset runs each experiment in one process, so 2 on 2 cores).
+(``dvc queue start -j N``; the preset runs each experiment in one process, so 2 on 2 cores). The
+workers stay children of that command, so ``--start`` returns when the queue is done.
 """
 
 from __future__ import annotations
