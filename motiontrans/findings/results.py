@@ -35,7 +35,7 @@ from motiontrans.findings.experiments import (
     Term,
     experiment,
 )
-from motiontrans.findings.stats import Estimate, Outcome, combine, compare, estimate
+from motiontrans.findings.stats import Estimate, Outcome, combine, compare, estimate, fisher_greater
 from motiontrans.io import write_bytes_atomic
 
 # (run name, metrics path) -> the parsed metrics.json, or None when the run has none
@@ -144,6 +144,7 @@ class RowResult:
     # releases behind it; None when no seed's metrics carry one
     release_height: Estimate | None = None
     releases: int = 0
+    successes: int = 0  # successful rollouts behind the SR, over the row's tasks and seeds
 
 
 def _exact_mean(values: Sequence[float]) -> float:
@@ -155,7 +156,7 @@ def row_result(row: Row, source: MetricsSource, seeds: Sequence[int], where: str
     metrics_path = EVALUATIONS.get(exp.evaluation).metrics
     srs, scores, rollouts = [], [], 0
     heights: list[float] = []
-    releases = 0
+    releases = successes = 0
     for seed in seeds:
         run = exp.run_name(seed)
         metrics = source(run, metrics_path)
@@ -172,11 +173,14 @@ def row_result(row: Row, source: MetricsSource, seeds: Sequence[int], where: str
         srs.append(_exact_mean([float(t["sr"]) for t in tasks]))
         scores.append(_exact_mean([float(t["score"]) for t in tasks]))
         rollouts += sum(int(t["rollouts"]) for t in tasks)
+        successes += sum(round(float(t["sr"]) * int(t["rollouts"])) for t in tasks)  # sr = k / n
         if row.task is not None and tasks[0].get("release_height_m") is not None:
             heights.append(float(tasks[0]["release_height_m"]))
             releases += int(tasks[0].get("releases", 0))
     height = estimate(heights) if heights else None
-    return RowResult(row, estimate(srs), estimate(scores), rollouts, tuple(seeds), height, releases)
+    return RowResult(
+        row, estimate(srs), estimate(scores), rollouts, tuple(seeds), height, releases, successes
+    )
 
 
 # --- claims ------------------------------------------------------------------------------------
@@ -186,6 +190,11 @@ class ComparisonResult:
     higher: Estimate
     lower: Estimate
     outcome: Outcome
+    # SR of one row against one row: (successes/rollouts of each, one-sided Fisher p on the pooled
+    # rollouts), a check at the rollout level beside the seed-level error bars; None otherwise.
+    # For "greater" p tests the first row higher; for "at_least" it tests the second row higher
+    # (what would break the claim).
+    pooled: tuple[int, int, int, int, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -199,6 +208,21 @@ def _term(term: Term, results: Mapping[str, RowResult], metric: str) -> Estimate
     return combine([(c, getattr(results[key], metric)) for c, key in term])
 
 
+def _pooled(c: Comparison, results: Mapping[str, RowResult]) -> tuple[int, int, int, int, float] | None:
+    if (
+        c.metric != "sr"
+        or len(c.higher) != 1
+        or len(c.lower) != 1
+        or c.higher[0][0] != 1
+        or c.lower[0][0] != 1
+    ):
+        return None
+    hi, lo = results[c.higher[0][1]], results[c.lower[0][1]]
+    a, n1, b, n2 = hi.successes, hi.rollouts, lo.successes, lo.rollouts
+    p = fisher_greater(a, n1, b, n2) if c.kind == "greater" else fisher_greater(b, n2, a, n1)
+    return a, n1, b, n2, p
+
+
 def claim_verdicts(results: Mapping[str, RowResult]) -> list[ClaimVerdict]:
     """Per claim, over the comparisons whose rows are all in ``results`` (a ``--rows`` subset
     decides only what it can; a claim with none is left out): reproduced when every ordering holds
@@ -209,7 +233,7 @@ def claim_verdicts(results: Mapping[str, RowResult]) -> list[ClaimVerdict]:
         for c in COMPARISONS:
             if c.claim == claim and all(key in results for _, key in (*c.higher, *c.lower)):
                 hi, lo = _term(c.higher, results, c.metric), _term(c.lower, results, c.metric)
-                done.append(ComparisonResult(c, hi, lo, compare(hi, lo, c.kind)))
+                done.append(ComparisonResult(c, hi, lo, compare(hi, lo, c.kind), _pooled(c, results)))
         if not done:
             continue
         outcomes = {d.outcome for d in done}
@@ -261,7 +285,12 @@ def comparison_line(r: ComparisonResult) -> str:
     name = "SR" if c.metric == "sr" else "Score"
     higher = f"{_term_label(c.higher)} {fmt_estimate(r.higher, c.metric)}"
     lower = f"{_term_label(c.lower)} {fmt_estimate(r.lower, c.metric)}"
-    return f"{name} {higher} {sign} {lower}: {r.outcome}"
+    pooled = ""
+    if r.pooled is not None:
+        k1, n1, k2, n2, p = r.pooled
+        which = "" if r.comparison.kind == "greater" else " that the second is higher"
+        pooled = f" (pooled rollouts {k1}/{n1} vs {k2}/{n2}, one-sided Fisher p{which} = {p:.2g})"
+    return f"{name} {higher} {sign} {lower}: {r.outcome}{pooled}"
 
 
 def render_markdown(

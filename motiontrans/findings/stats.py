@@ -75,3 +75,14 @@ def compare(higher: Estimate, lower: Estimate, kind: Literal["greater", "at_leas
     if kind == "at_least" or hi[0] > lo[1]:
         return "holds"
     return "overlaps"
+
+
+def fisher_greater(a: int, n1: int, b: int, n2: int) -> float:
+    """One-sided Fisher exact test on pooled rollouts: the chance, with the rows' successes
+    exchangeable (the hypergeometric law given the total ``a + b``), that the first row gets ``a``
+    or more of them. Small: the first row's rate is higher beyond chance. Exact in integers."""
+    if not (0 <= a <= n1 and 0 <= b <= n2):
+        raise ValueError(f"successes out of range: {a}/{n1}, {b}/{n2}")
+    total, n = a + b, n1 + n2
+    tail = sum(math.comb(total, x) * math.comb(n - total, n1 - x) for x in range(a, min(total, n1) + 1))
+    return float(Fraction(tail, math.comb(n, n1)))

@@ -14,7 +14,7 @@ from motiontrans.findings.results import (
     directory_source,
     exp_show_metrics,
 )
-from motiontrans.findings.stats import Estimate
+from motiontrans.findings.stats import Estimate, fisher_greater
 from tests.findings.factories import write_set
 
 D = 1 / 16  # per-seed spread: seeds 0, 1, 2 sit at base - D, base, base + D
@@ -137,3 +137,13 @@ def test_dvc_exp_show_json_is_read_by_experiment_name() -> None:
         },
     ]
     assert exp_show_metrics(document) == {"zero-shot-s0": {"data/evaluate/default/metrics.json": metrics}}
+
+
+def test_single_row_sr_comparisons_carry_the_pooled_rollout_check(tmp_path: Path) -> None:
+    def one_in_ten_robot_only(name: str, seed: int, task: str) -> tuple[float, float]:
+        return (0.1, 0.2) if name == "robot-only" else (0.0, 0.1)
+
+    root = write_set(tmp_path, one_in_ten_robot_only)
+    md = build_findings(directory_source(root), rows=(row("cotrained-robot"), row("robot-only"))).markdown
+    p = fisher_greater(18, 180, 0, 180)  # the claim breaks if robot-only is higher: test that side
+    assert f"(pooled rollouts 0/180 vs 18/180, one-sided Fisher p that the second is higher = {p:.2g})" in md

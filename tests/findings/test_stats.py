@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from motiontrans.findings.stats import ZERO, Estimate, combine, compare, estimate
+from motiontrans.findings.stats import ZERO, Estimate, combine, compare, estimate, fisher_greater
 
 
 def test_mean_and_standard_error_are_exact() -> None:
@@ -35,3 +35,12 @@ def test_orderings_against_the_error_bars() -> None:
     assert compare(lo, hi, "at_least") == "reversed"
     assert compare(Estimate(0.1, 0.0, 3), ZERO) == "holds" and compare(ZERO, ZERO) == "overlaps"
     assert compare(Estimate(0.5, None, 1), lo) == "too few seeds"
+
+
+def test_the_pooled_fisher_tail_is_exact() -> None:
+    # 2 of 150 against 0 of 150: both successes in the first row, C(298,148) / C(300,150)
+    assert fisher_greater(2, 150, 0, 150) == (150 * 149) / (300 * 299)
+    assert fisher_greater(5, 5, 0, 5) == 1 / 252  # all five in the first row of ten
+    assert fisher_greater(0, 10, 0, 10) == 1.0 and fisher_greater(0, 10, 3, 10) == 1.0
+    with pytest.raises(ValueError, match="out of range"):
+        fisher_greater(6, 5, 0, 5)
