@@ -36,7 +36,7 @@ from motiontrans.findings.experiments import (
     experiment,
 )
 from motiontrans.findings.stats import Estimate, Outcome, combine, compare, estimate, fisher_greater
-from motiontrans.io import write_bytes_atomic
+from motiontrans.io import write_bytes_atomic, write_json_atomic
 
 # (run name, metrics path) -> the parsed metrics.json, or None when the run has none
 MetricsSource = Callable[[str, str], Mapping[str, Any] | None]
@@ -113,22 +113,33 @@ def save_metrics(
     """Copy the metrics the rows read into ``root/<run>/<metrics path>`` (the layout
     :func:`directory_source` reads), so a table can be rebuilt where the experiments are not; a
     missing run is a :class:`MissingExperimentError` and nothing is written."""
-    wanted: dict[tuple[str, str], Mapping[str, Any]] = {}
-    for r in rows:
-        exp = experiment(r.experiment)
-        metrics_path = EVALUATIONS.get(exp.evaluation).metrics
-        for seed in seeds:
-            run = exp.run_name(seed)
-            metrics = source(run, metrics_path)
-            if metrics is None:
-                raise MissingExperimentError(run, metrics_path, "findings-table --save-dir")
-            wanted[(run, metrics_path)] = metrics
+    wanted = {
+        (run, metrics_path): metrics
+        for r in rows
+        for run, metrics_path, metrics in run_metrics(r, source, seeds, "findings-table --save-dir")
+    }
     written = []
     for (run, metrics_path), metrics in sorted(wanted.items()):
-        path = root / run / metrics_path
-        write_bytes_atomic(path, (json.dumps(metrics, indent=2, sort_keys=True) + "\n").encode())
-        written.append(path)
+        write_json_atomic(root / run / metrics_path, metrics)
+        written.append(root / run / metrics_path)
     return written
+
+
+def run_metrics(
+    row: Row, source: MetricsSource, seeds: Sequence[int], where: str
+) -> list[tuple[str, str, Mapping[str, Any]]]:
+    """(run, metrics path, metrics) of each seed's run of the row's experiment; a missing one is a
+    :class:`MissingExperimentError`."""
+    exp = experiment(row.experiment)
+    metrics_path = EVALUATIONS.get(exp.evaluation).metrics
+    found = []
+    for seed in seeds:
+        run = exp.run_name(seed)
+        metrics = source(run, metrics_path)
+        if metrics is None:
+            raise MissingExperimentError(run, metrics_path, where)
+        found.append((run, metrics_path, metrics))
+    return found
 
 
 # --- rows --------------------------------------------------------------------------------------
@@ -152,16 +163,10 @@ def _exact_mean(values: Sequence[float]) -> float:
 
 
 def row_result(row: Row, source: MetricsSource, seeds: Sequence[int], where: str) -> RowResult:
-    exp = experiment(row.experiment)
-    metrics_path = EVALUATIONS.get(exp.evaluation).metrics
     srs, scores, rollouts = [], [], 0
     heights: list[float] = []
     releases = successes = 0
-    for seed in seeds:
-        run = exp.run_name(seed)
-        metrics = source(run, metrics_path)
-        if metrics is None:
-            raise MissingExperimentError(run, metrics_path, where)
+    for run, metrics_path, metrics in run_metrics(row, source, seeds, where):
         tasks = [
             t
             for name, t in sorted((metrics.get("tasks") or {}).items())
@@ -185,16 +190,23 @@ def row_result(row: Row, source: MetricsSource, seeds: Sequence[int], where: str
 
 # --- claims ------------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class Pooled:
+    """A rollout-level check beside the seed-level error bars: the successes and rollouts of both
+    rows, and a one-sided Fisher exact p on them. For "greater" it tests the first row higher; for
+    "at_least" the second (what would break the claim)."""
+
+    successes: tuple[int, int]
+    rollouts: tuple[int, int]
+    p: float
+
+
+@dataclass(frozen=True)
 class ComparisonResult:
     comparison: Comparison
     higher: Estimate
     lower: Estimate
     outcome: Outcome
-    # SR of one row against one row: (successes/rollouts of each, one-sided Fisher p on the pooled
-    # rollouts), a check at the rollout level beside the seed-level error bars; None otherwise.
-    # For "greater" p tests the first row higher; for "at_least" it tests the second row higher
-    # (what would break the claim).
-    pooled: tuple[int, int, int, int, float] | None = None
+    pooled: Pooled | None = None  # SR of one row against one row; None otherwise
 
 
 @dataclass(frozen=True)
@@ -208,7 +220,7 @@ def _term(term: Term, results: Mapping[str, RowResult], metric: str) -> Estimate
     return combine([(c, getattr(results[key], metric)) for c, key in term])
 
 
-def _pooled(c: Comparison, results: Mapping[str, RowResult]) -> tuple[int, int, int, int, float] | None:
+def _pooled(c: Comparison, results: Mapping[str, RowResult]) -> Pooled | None:
     if (
         c.metric != "sr"
         or len(c.higher) != 1
@@ -220,7 +232,7 @@ def _pooled(c: Comparison, results: Mapping[str, RowResult]) -> tuple[int, int, 
     hi, lo = results[c.higher[0][1]], results[c.lower[0][1]]
     a, n1, b, n2 = hi.successes, hi.rollouts, lo.successes, lo.rollouts
     p = fisher_greater(a, n1, b, n2) if c.kind == "greater" else fisher_greater(b, n2, a, n1)
-    return a, n1, b, n2, p
+    return Pooled((a, b), (n1, n2), p)
 
 
 def claim_verdicts(results: Mapping[str, RowResult]) -> list[ClaimVerdict]:
@@ -287,7 +299,7 @@ def comparison_line(r: ComparisonResult) -> str:
     lower = f"{_term_label(c.lower)} {fmt_estimate(r.lower, c.metric)}"
     pooled = ""
     if r.pooled is not None:
-        k1, n1, k2, n2, p = r.pooled
+        (k1, k2), (n1, n2), p = r.pooled.successes, r.pooled.rollouts, r.pooled.p
         which = "" if r.comparison.kind == "greater" else " that the second is higher"
         pooled = f" (pooled rollouts {k1}/{n1} vs {k2}/{n2}, one-sided Fisher p{which} = {p:.2g})"
     return f"{name} {higher} {sign} {lower}: {r.outcome}{pooled}"
