@@ -6,13 +6,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from motiontrans.config import added_field
+
 
 @dataclass(frozen=True)
 class PolicyConfig:
     """Multi-task Diffusion Policy. Defaults are the small CPU preset; the paper preset is
     ``encoder: dinov2_base``, ``image_size: 224``, ``down_dims: [256, 512, 1024]``."""
 
-    encoder: str = "small_cnn"  # ENCODERS: small_cnn | dinov2_small | dinov2_base
+    encoder: str = "small_cnn"  # ENCODERS: keypoint_cnn | small_cnn | dinov2_small | dinov2_base
     pretrained_dir: Path | None = (
         None  # local weights folder for dinov2 (never downloaded); none: random init
     )
@@ -32,6 +34,11 @@ class PolicyConfig:
     inference_steps: int = 16  # DDIM steps at inference
     beta_schedule: Literal["squaredcos_cap_v2", "linear", "scaled_linear"] = "squaredcos_cap_v2"
     clip_sample: bool = True  # actions are normalised to about [-1, 1]
+    # What the U-Net predicts: the added noise (``epsilon``, Diffusion Policy) or the clean chunk
+    # (``sample``). Measured on the small CPU preset: noise prediction learns little at high noise
+    # levels (the one-step clean-chunk error at t = 90 stayed above the label variance).
+    prediction: Literal["epsilon", "sample"] = added_field("epsilon")
+    keypoints: int = added_field(32)  # keypoint_cnn: spatial-softmax keypoints (2 features each)
 
     def __post_init__(self) -> None:
         if self.image_size < 8:
@@ -44,6 +51,10 @@ class PolicyConfig:
             raise ValueError("every down_dims width must be a multiple of n_groups")
         if self.proprio_layers < 1:
             raise ValueError("proprio_layers must be at least 1")
+        if self.keypoints < 1:
+            raise ValueError("keypoints must be at least 1")
+        if self.prediction not in ("epsilon", "sample"):
+            raise ValueError("prediction must be epsilon or sample")
         if not 1 <= self.inference_steps <= self.train_timesteps:
             raise ValueError("inference_steps must be in 1..train_timesteps")
         from motiontrans.policy.encoders import ENCODERS

@@ -4,7 +4,12 @@ Each factory returns an :class:`Encoder`: a module mapping normalised images (B,
 features (B, image_features), and whether pretrained weights were loaded (the model card says so).
 
 - ``small_cnn``: our own small CNN (GroupNorm + ReLU stride-2 stages, global average pool) for CPU
-  runs; no torchvision.
+  runs; no torchvision. The pool throws away *where* things are (measured: shuffling the images
+  across a batch changed its sampled chunks by 3%), so it is kept for comparison only.
+- ``keypoint_cnn``: the same kind of CNN with its last stage at stride 1 (a finer map), then
+  Diffusion Policy's spatial-softmax head: ``keypoints`` 1x1-conv heat maps, each turned into its
+  expected image coordinates (x, y in [-1, 1]), projected to ``image_features``. Keypoints are
+  *where* features are: what a policy needs to reach for an object that moves between arrangements.
 - ``dinov2_small`` / ``dinov2_base``: ``transformers``' ``Dinov2Model`` (CLS token), weights from
   the local folder ``PolicyConfig.pretrained_dir`` when given, a random init otherwise. Nothing is
   ever downloaded. ``transformers`` is imported only when one of them is built, so the package works
@@ -63,6 +68,58 @@ class SmallCNN(nn.Module):
 @ENCODERS.register("small_cnn")
 def small_cnn(config: PolicyConfig) -> Encoder:
     return Encoder(SmallCNN(config.cnn_channels, config.image_features), pretrained=False)
+
+
+class SpatialSoftmax(nn.Module):
+    """Feature map (B, C, H, W) -> keypoints (B, 2K): per 1x1-conv heat map the softmax-weighted
+    mean of the pixel coordinates (x then y, each in [-1, 1] over the map)."""
+
+    coords: torch.Tensor
+
+    def __init__(self, channels: int, keypoints: int, height: int, width: int) -> None:
+        super().__init__()
+        self.heat = nn.Conv2d(channels, keypoints, kernel_size=1)
+        ys, xs = torch.meshgrid(
+            torch.linspace(-1.0, 1.0, height), torch.linspace(-1.0, 1.0, width), indexing="ij"
+        )
+        self.register_buffer("coords", torch.stack([xs.reshape(-1), ys.reshape(-1)], dim=1), persistent=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        heat = self.heat(x).flatten(2)  # (B, K, H*W)
+        attention = torch.softmax(heat, dim=-1)
+        return (attention @ self.coords).flatten(1)  # (B, K * 2)
+
+
+class KeypointCNN(nn.Module):
+    """Stride-2 GroupNorm + ReLU stages but the last (stride 1), then :class:`SpatialSoftmax`."""
+
+    def __init__(
+        self, channels: tuple[int, ...], keypoints: int, image_size: int, out_features: int, groups: int = 8
+    ) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        previous, size = 3, image_size
+        for i, width in enumerate(channels):
+            stride = 1 if i == len(channels) - 1 and len(channels) > 1 else 2
+            layers += [
+                nn.Conv2d(previous, width, kernel_size=3, stride=stride, padding=1),
+                nn.GroupNorm(min(groups, width), width),
+                nn.ReLU(),
+            ]
+            previous = width
+            size = (size - 1) // stride + 1  # kernel 3, padding 1
+        self.body = nn.Sequential(*layers)
+        self.pool = SpatialSoftmax(previous, keypoints, size, size)
+        self.head = nn.Linear(2 * keypoints, out_features)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.pool(self.body(x)))
+
+
+@ENCODERS.register("keypoint_cnn")
+def keypoint_cnn(config: PolicyConfig) -> Encoder:
+    module = KeypointCNN(config.cnn_channels, config.keypoints, config.image_size, config.image_features)
+    return Encoder(module, pretrained=False)
 
 
 class Dinov2Encoder(nn.Module):

@@ -1,5 +1,6 @@
 """The multi-task Diffusion Policy network: image encoder + proprio MLP + task embedding -> FiLM
-condition of the 1-D U-Net, which predicts the noise added to the normalised action chunk.
+condition of the 1-D U-Net, which predicts the noise added to the normalised action chunk
+(``prediction: epsilon``) or the clean chunk itself (``prediction: sample``).
 
 Inputs are the loader's tensors: ``image`` uint8 (B, T_I, 3, H, W) at the shard resolution,
 ``proprio`` (B, T_P, 15) normalised, ``task_index`` (B,); training also uses ``action``
@@ -133,7 +134,7 @@ class DiffusionPolicy(nn.Module):
             "num_train_timesteps": config.train_timesteps,
             "beta_schedule": config.beta_schedule,
             "clip_sample": config.clip_sample,
-            "prediction_type": "epsilon",
+            "prediction_type": config.prediction,
         }
         self.train_scheduler = DDPMScheduler(**scheduler_args)
         self.inference_scheduler = DDIMScheduler(**scheduler_args)
@@ -199,8 +200,9 @@ class DiffusionPolicy(nn.Module):
         jitter: float = 0.0,
         share: BatchShare = WHOLE_BATCH,
     ) -> torch.Tensor:
-        """Epsilon-prediction loss, weighted per sample, padded action steps masked out. ``share``:
-        this batch is one rank's rows of a global batch (data parallel)."""
+        """The denoising loss (against the noise, or the clean chunk with ``prediction: sample``),
+        weighted per sample, padded action steps masked out. ``share``: this batch is one rank's
+        rows of a global batch (data parallel)."""
         action = batch["action"]
         b, horizon, dim = action.shape
         cond = self.condition(batch, generator, jitter, share)
@@ -210,7 +212,8 @@ class DiffusionPolicy(nn.Module):
         ).to(action.device)
         noisy = self.train_scheduler.add_noise(action, noise, steps)
         pred = self.unet(noisy, steps, cond)
-        return weighted_masked_mse(pred, noise, batch["action_is_pad"], batch["weight"])
+        target = action if self.config.prediction == "sample" else noise
+        return weighted_masked_mse(pred, target, batch["action_is_pad"], batch["weight"])
 
     def forward(
         self,
@@ -231,6 +234,6 @@ class DiffusionPolicy(nn.Module):
         scheduler.set_timesteps(self.config.inference_steps)
         x = torch.randn((cond.shape[0], self.action_horizon, STATE_DIM), generator=generator).to(cond.device)
         for t in scheduler.timesteps:
-            eps = self.unet(x, t.expand(x.shape[0]), cond)
-            x = scheduler.step(eps, t, x).prev_sample
+            out = self.unet(x, t.expand(x.shape[0]), cond)  # noise or clean chunk (prediction)
+            x = scheduler.step(out, t, x).prev_sample
         return x

@@ -138,7 +138,7 @@ def _arrangement_json(outcome: EpisodeOutcome) -> dict[str, Any]:
     return arrangement_json(outcome.arrangement, outcome.distractors)
 
 
-# Session metadata key (``extra``) of simulated human sessions: the take's arrangement as JSON, so
+# Session metadata key (``extra``) of simulated sessions (human and robot): the arrangement as JSON, so
 # the simulator can rebuild the scene from the recording alone (``arrangement_from_meta``).
 META_ARRANGEMENT = "sim_arrangement"
 
@@ -221,7 +221,15 @@ def record_robot_session(
         camera_serial=config.camera_serial,
         robot_serial=config.robot_serial,
         hand_serial=config.hand_serial,
-        extra={"simulated": "true", "embodiment": "franka_inspire"},
+        extra={
+            "simulated": "true",
+            "embodiment": "franka_inspire",
+            # the episode's arrangement (drawn on a copy of rng, as run_robot_episode will draw it):
+            # the labels oracle rebuilds the scene from the recording alone
+            META_ARRANGEMENT: codec.json_bytes(
+                arrangement_json(*_draw_arrangement(world, task, rng, distractor_share))
+            ).decode(),
+        },
     )
     first: list[np.ndarray] = []
     with SessionWriter(path, meta) as writer:
