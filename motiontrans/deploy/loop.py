@@ -6,7 +6,8 @@ the loop was blocked are skipped, never replayed), observe, take in any answered
 observation when one is due and no request is in flight, then command the executor's set-point
 for the next tick (clamped; the speed limit counts from the measured start), or hold the last safe
 command when there is none (the watchdog; reported as a ``hold`` event when it starts and
-``resume`` when it ends).
+``resume`` when it ends). The safety box bounds the orientation around the pose measured at the
+episode's reset.
 
 Planners (registry :data:`PLANNERS`): ``sync`` calls the policy inline (simulation on virtual time:
 the world waits for the model, so results do not depend on inference speed); ``thread`` runs the
@@ -215,7 +216,8 @@ class ControlLoop:
         log = EpisodeLog()
         frames: deque[RobotFrame] = deque(maxlen=max(self.proprio_horizon, self.image_history))
         planner = PLANNERS.get(self.config.planner)(self.policy)
-        self.robot.reset(task, seed)
+        # The safety box's orientation bound is around the episode's start (the demos' start).
+        start_pose = np.asarray(self.robot.reset(task, seed).wrist_pose, dtype=np.float64).copy()
         self.policy.reset(seed if policy_seed is None else policy_seed)
         last_safe: RobotCommand | None = None
         holding = False
@@ -263,7 +265,9 @@ class ControlLoop:
                     # Before the first command the measured pose is the reference: the speed
                     # limit holds from the first tick, and a non-finite first command holds still.
                     reference = last_safe or RobotCommand(frame.wrist_pose, frame.hand_joints)
-                    clamped = self.safety.clamp(command_from_state(target), frame.T_base_camera, reference)
+                    clamped = self.safety.clamp(
+                        command_from_state(target), frame.T_base_camera, reference, start_pose
+                    )
                     command = clamped.command
                     if clamped.reasons:
                         log.events.append(LoopEvent(n, "clamp", {"reasons": list(clamped.reasons)}))

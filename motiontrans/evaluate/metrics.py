@@ -18,6 +18,15 @@ The sim evaluation (``release_heights=True``) adds two keys per task, from the r
 
 ``releases``: how many rollouts released the task's held object; ``release_height_m``: the mean
 release height over those rollouts (null when none did, and for every task that is no pick-place).
+
+Rollouts that carry clamp counts (the sim evaluation's: :class:`RolloutOutcome` ``clamps`` and
+``unreachable_ticks``) add four more::
+
+    "tasks": {<task>: {..., "clamps", "clamps_mean", "unreachable_ticks", "unreachable_ticks_mean"}}
+
+``clamps``: the task's ticks, over all its rollouts, at which the safety box changed the command
+(any reason); ``unreachable_ticks``: those at which the env sent an unreachable command's arm to
+the nearest reachable pose instead; ``*_mean``: per rollout.
 """
 
 from __future__ import annotations
@@ -67,6 +76,8 @@ class RolloutOutcome:
     failure: str = ""  # "" when successful; else a short reason ("timeout", "unreachable", ...)
     extra: Mapping[str, Any] = field(default_factory=dict)
     release_height_m: float | None = None  # release_height of the rollout's trace (sim only)
+    clamps: int | None = None  # ticks the safety box changed the command (sim only)
+    unreachable_ticks: int | None = None  # ticks the env clamped an unreachable command (sim only)
 
     @property
     def success(self) -> bool:
@@ -81,9 +92,20 @@ def _mean(values: list[float]) -> float | None:
     return sum(values) / len(values) if values else None
 
 
+def _counts(rows: list[RolloutOutcome]) -> dict[str, Any]:
+    """Total and per-rollout mean of the clamp counts (a rollout without them counts 0)."""
+    out: dict[str, Any] = {}
+    for key in ("clamps", "unreachable_ticks"):
+        total = sum(getattr(r, key) or 0 for r in rows)
+        out[key] = total
+        out[f"{key}_mean"] = total / len(rows)
+    return out
+
+
 def summarize(outcomes: Iterable[RolloutOutcome], *, release_heights: bool = False) -> dict[str, Any]:
     """The metrics.json mapping of a set of rollouts (tasks sorted by name); ``release_heights``:
-    with each task's ``release_height_m`` and ``releases`` (see the module docstring)."""
+    with each task's ``release_height_m`` and ``releases``; rollouts with clamp counts: with the
+    task's (see the module docstring)."""
     by_task: dict[str, list[RolloutOutcome]] = {}
     for outcome in outcomes:
         by_task.setdefault(outcome.task, []).append(outcome)
@@ -100,6 +122,8 @@ def summarize(outcomes: Iterable[RolloutOutcome], *, release_heights: bool = Fal
             heights = [r.release_height_m for r in rows if r.release_height_m is not None]
             tasks[name]["release_height_m"] = _mean(heights)
             tasks[name]["releases"] = len(heights)
+        if any(r.clamps is not None or r.unreachable_ticks is not None for r in rows):
+            tasks[name].update(_counts(rows))
     mean: dict[str, Any] = {}
     for side in ("human", "robot"):
         chosen = [t for t in tasks.values() if t["embodiment"] == side]

@@ -1,7 +1,9 @@
 """One rollout: a policy drives ``MotionTrans-v0`` through the deployment's control loop
 (``motiontrans.deploy.loop.ControlLoop``: chunk executor, safety box, watchdog) on virtual time,
-with the sync planner, until success, an unreachable command or the time limit; the task's rubric
-scores the trace; the trace also gives the rollout's release height (``metrics.release_height``).
+with the sync planner, until success or the time limit (or, with the env's ``on_unreachable: stop``,
+an unreachable command); the task's rubric scores the trace; the trace also gives the rollout's
+release height (``metrics.release_height``). The outcome counts the ticks the safety box changed
+the command (``clamps``) and those the env clamped an unreachable command (``unreachable_ticks``).
 
 The sim robot is one :class:`~motiontrans.deploy.robot.RobotInterface`
 (:class:`~motiontrans.evaluate.sim_robot.SimRobot`), so what runs here is what runs on the lab's
@@ -79,7 +81,9 @@ def run_rollout(
     except UnreachableStartError as exc:
         nothing = score(task.rubric, {}, False)
         extra = {"detail": str(exc), **({"label": label} if label else {})}
-        outcome = RolloutOutcome(task.name, index, nothing, FAILURE_UNREACHABLE_START, extra)
+        outcome = RolloutOutcome(
+            task.name, index, nothing, FAILURE_UNREACHABLE_START, extra, clamps=0, unreachable_ticks=0
+        )
         return RolloutResult(outcome, 0, 0, time.perf_counter() - started)
     finally:
         env.skip_render = False
@@ -94,6 +98,8 @@ def run_rollout(
         robot.info["failure"],
         {"label": label} if label else {},
         release_height_m=release_height(task, env.trace),
+        clamps=len(log.of_kind("clamp")),  # one event a tick at most
+        unreachable_ticks=env.unreachable_ticks,
     )
     plans = log.of_kind("plan")
     policy_s = sum(float(e.detail.get("round_trip_ms", 0.0)) for e in plans) / 1e3

@@ -8,8 +8,8 @@ code that runs on the lab's robot is the code the evaluation tests.
   joints, the camera in the robot base; the camera frame is rendered only when asked for (rendering
   is most of a step's cost, and a pure function of the state, so when it happens changes nothing);
 - ``command``: one ``env.step`` (one 20 Hz control tick of physics). The episode ends when the env
-  says so (success, unreachable command, time limit): :attr:`SimRobot.done`, and the last step's
-  ``info`` in :attr:`SimRobot.info`.
+  says so (success, time limit, an unreachable command with ``on_unreachable: stop``):
+  :attr:`SimRobot.done`, and the last step's ``info`` in :attr:`SimRobot.info`.
 
 A :class:`RolloutSink` (recordings, contact sheets) sees the state after the reset and after every
 tick, as the robot's own recorder would.

@@ -10,11 +10,13 @@ and the props (``motiontrans.robots.mjcf``), so a command into the table stops a
   fixed ZED's pose (as in robot sessions), the task props, clutter, lights, and the robot's start,
   the start of the scripted robot demonstration of that arrangement. ``options`` may replace the
   arrangement, the camera and the start (replay of a human session).
-- ``step`` returns ``terminated`` on success (held for ``success_hold_s``) or when the command is
-  out of reach (a full IK solve misses it by more than ``unreachable_m``: failure
-  ``unreachable``), and
-  ``truncated`` at the time limit (failure ``timeout``). The last step's ``info`` holds the rubric
-  report.
+- ``step`` returns ``terminated`` on success (held for ``success_hold_s``), and ``truncated`` at
+  the time limit (failure ``timeout``). A command out of reach (a full IK solve misses it by more
+  than ``unreachable_m``) is handled as ``on_unreachable`` says (registry :data:`ON_UNREACHABLE`):
+  ``clamp`` (default) sends the arm to the nearest reachable pose on the way from its last
+  commanded pose to the command, and the episode goes on (``info["clamped"]``; the episode's count
+  in :attr:`MotionTransEnv.unreachable_ticks`); ``stop`` ends the episode (``terminated``, failure
+  ``unreachable``). The last step's ``info`` holds the rubric report.
 
 Observation (what the robot's camera and joints give): ``image`` the raw camera frame (RGB,
 ``width`` x ``height``), ``wrist_pose`` the measured hand base in the camera frame (OpenCV optical,
@@ -26,20 +28,23 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from scipy.spatial.transform import Rotation
 
 import motiontrans.sim
 from motiontrans.dataset.poses import pose_from_state, state_from_pose
 from motiontrans.dataset.schema import HAND_SLICE, STATE_DIM
 from motiontrans.errors import ConfigError
 from motiontrans.geometry import FloatArray, invert
+from motiontrans.registry import Registry
 from motiontrans.robots import params as RP
+from motiontrans.robots.portable import compose
 from motiontrans.sim.camera import CameraIntrinsics
 from motiontrans.sim.episode import evaluation_rng, place_distractors
 from motiontrans.sim.grasp import robot_closure
@@ -65,6 +70,10 @@ FAILURE_UNREACHABLE = "unreachable"
 START_TOLERANCE_M = 2e-3  # as RobotController.reset demands of a start pose
 _FULL_SOLVE_ITERS = 300  # as for the start pose (RobotController.reset)
 _POSITION_BOUND = 3.0  # m, camera frame: the action box (far beyond the arm's reach)
+# Halvings of the way from the last commanded pose to an unreachable command (clamp): the clamped
+# pose is within 1/16 of that way of the reachable boundary (a tick's way is at most the safety
+# box's 2.5 cm and 0.1 rad: 1.6 mm and 0.4 deg). Each is one per-tick IK solve (IK_ITERS).
+_CLAMP_BISECTIONS = 4
 
 
 @dataclass(frozen=True)
@@ -79,6 +88,7 @@ class EnvConfig:
     distractors: bool = True
     render_images: bool = True  # False: a black image (policies that do not look, fast tests)
     unreachable_m: float = 0.02
+    on_unreachable: str = "clamp"  # ON_UNREACHABLE: clamp (the nearest reachable pose) | stop
     success_hold_s: float = 0.25
     settle_s: float = 0.3
 
@@ -93,6 +103,7 @@ class EnvConfig:
             raise ConfigError("max_steps must be >= 1")
         if self.time_limit_factor <= 0:
             raise ConfigError("time_limit_factor must be positive")
+        ON_UNREACHABLE.get(self.on_unreachable)  # ConfigError naming the known ones
 
 
 @dataclass(frozen=True)
@@ -163,6 +174,8 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._image: np.ndarray | None = None
         self._last_image: np.ndarray | None = None
         self._done = False
+        self.unreachable_ticks = 0  # this episode's ticks whose command was out of reach (clamped)
+        self._reach_s = 0.0  # the clamp's own IK (in seconds["ik"])
         # True: the next observations repeat the last rendered frame instead of rendering (a
         # policy that looks only when it plans; rendering is most of a step's cost).
         self.skip_render = False
@@ -234,6 +247,8 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._steps = 0
         self._success_run = 0
         self._done = False
+        self.unreachable_ticks = 0
+        self._reach_s = 0.0
         self._last_image = None
         self._record(tick)
         return self._observation(), {"episode": episode, "max_steps": episode.max_steps}
@@ -246,15 +261,18 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             raise RuntimeError("the episode has ended: call reset()")
         state = np.asarray(action, dtype=np.float64).reshape(STATE_DIM)
         T_world_handbase = self.episode.T_world_camera @ pose_from_state(state)
-        tick = self.controller.step(T_world_handbase, state[HAND_SLICE])
+        handling = ON_UNREACHABLE.get(self.config.on_unreachable)
+        sent, clamped = handling.target(self, T_world_handbase)
+        self.unreachable_ticks += clamped
+        tick = self.controller.step(sent, state[HAND_SLICE])
         self._steps += 1
         self.ticks.append(tick)
         self._record(tick)
         success = self._success_held()
-        unreachable = self._unreachable(T_world_handbase)
+        unreachable = handling.ends(self, T_world_handbase)
         terminated = success or unreachable
         truncated = not terminated and self._steps >= self.episode.max_steps
-        info: dict[str, Any] = {"ik_error_m": self.controller.last_ik_error}
+        info: dict[str, Any] = {"ik_error_m": self.controller.last_ik_error, "clamped": clamped}
         if terminated or truncated:
             self._done = True
             failure = "" if success else (FAILURE_UNREACHABLE if unreachable else FAILURE_TIMEOUT)
@@ -265,6 +283,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                 success=success,
                 score=report.score,
                 steps=self._steps,
+                unreachable_ticks=self.unreachable_ticks,
             )
         return self._observation(), float(success), terminated, truncated, info
 
@@ -279,16 +298,55 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         return self.rig.ik(T_world_handbase, IK_REST_Q, iters=_FULL_SOLVE_ITERS)[1] <= START_TOLERANCE_M
 
     def _unreachable(self, T_world_handbase: FloatArray) -> bool:
-        """The per-tick IK (warm-started, a few iterations) may lag behind a far jump of the
-        command; only a command that a full solve cannot reach either, from the current posture
-        nor from the rest posture, is out of reach."""
-        limit = self.config.unreachable_m
-        if self.controller.last_ik_error <= limit:
+        """After a step (``stop``): whether its command was out of reach."""
+        if self.controller.last_ik_error <= self.config.unreachable_m:
             return False
-        for q0 in (self.controller.q_cmd, IK_REST_Q):
+        return self._out_of_reach(T_world_handbase, self.controller.q_cmd)
+
+    def _out_of_reach(self, T_world_handbase: FloatArray, q: FloatArray) -> bool:
+        """The per-tick IK (warm-started, a few iterations) may lag behind a far jump of the
+        command; only a command that a full solve cannot reach either, from posture ``q`` nor from
+        the rest posture, is out of reach."""
+        limit = self.config.unreachable_m
+        for q0 in (q, IK_REST_Q):
             if self.rig.ik(T_world_handbase, q0, iters=_FULL_SOLVE_ITERS)[1] <= limit:
                 return False
         return True
+
+    def nearest_reachable(self, T_world_handbase: FloatArray) -> tuple[FloatArray, bool]:
+        """Before a step (``clamp``): the pose to send for a commanded world hand-base pose, and
+        whether it was out of reach. Out of reach, the controller's own IK would chase it to
+        wherever its damped steps wander (joint jumps of radians a tick, never settling), so the
+        arm is sent instead to the last reachable pose on the way there from its commanded pose
+        (position linear, orientation slerp; bisected): exactly the pose of that pose's IK
+        solution. Out of reach here: the per-tick solve and a full solve from the current posture
+        miss (a solution only from the rest posture is another arm posture, a jump of its own);
+        a command that the per-tick solve lags behind is sent as it is."""
+        t0 = time.perf_counter()
+        try:
+            q = self.controller.q_cmd
+            limit = self.config.unreachable_m
+            # the controller's own per-tick solve (deterministic: the step repeats it), then a full one
+            if self.rig.ik(T_world_handbase, q)[1] <= limit:
+                return T_world_handbase, False
+            if self.rig.ik(T_world_handbase, q, iters=_FULL_SOLVE_ITERS)[1] <= limit:
+                return T_world_handbase, False
+            T_from = compose(self.rig.T_world_base, self.rig.kin.hand_base_pose(q))
+            turn = Rotation.from_matrix(T_from[:3, :3].T @ T_world_handbase[:3, :3]).as_rotvec()
+            q_best, lo, hi = q, 0.0, 1.0
+            for _ in range(_CLAMP_BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                T_mid = np.eye(4)
+                T_mid[:3, 3] = (1 - mid) * T_from[:3, 3] + mid * T_world_handbase[:3, 3]
+                T_mid[:3, :3] = T_from[:3, :3] @ Rotation.from_rotvec(mid * turn).as_matrix()
+                q_mid, err = self.rig.ik(T_mid, q_best)
+                if err <= limit:
+                    q_best, lo = q_mid, mid
+                else:
+                    hi = mid
+            return compose(self.rig.T_world_base, self.rig.kin.hand_base_pose(q_best)), True
+        finally:
+            self._reach_s += time.perf_counter() - t0
 
     @property
     def _hold_ticks(self) -> int:
@@ -317,7 +375,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             {p.name: p.name in touch for p in task.props},
         )
         self.seconds["trace"] += time.perf_counter() - t0
-        self.seconds["ik"] = self.controller.seconds["ik"]
+        self.seconds["ik"] = self.controller.seconds["ik"] + self._reach_s
         self.seconds["physics"] = self.controller.seconds["physics"]
         self._image = None
 
@@ -376,3 +434,18 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             self._renderer.close()
             self._renderer = None
         super().close()
+
+
+@dataclass(frozen=True)
+class UnreachableHandling:
+    """What ``step`` does with a command out of reach: ``target`` before the step (the pose sent,
+    whether it was clamped), ``ends`` after it (whether the episode ends, failure unreachable)."""
+
+    target: Callable[[MotionTransEnv, FloatArray], tuple[FloatArray, bool]]
+    ends: Callable[[MotionTransEnv, FloatArray], bool]
+
+
+ON_UNREACHABLE: Registry[UnreachableHandling] = Registry("on_unreachable")
+ON_UNREACHABLE.add("clamp", UnreachableHandling(MotionTransEnv.nearest_reachable, lambda env, T: False))
+# The command goes to the controller as it is (its IK chases it), and the episode ends after the tick.
+ON_UNREACHABLE.add("stop", UnreachableHandling(lambda env, T: (T, False), MotionTransEnv._unreachable))

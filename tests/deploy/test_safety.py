@@ -1,9 +1,13 @@
-"""The safety box: workspace clamp in the robot base frame, speed limit, hand joint limits."""
+"""The safety box: workspace clamp in the robot base frame, speed limit, hand joint limits, turn
+rate limit and orientation bound."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from motiontrans.deploy.robot import RobotCommand
 from motiontrans.deploy.safety import SafetyBox, SafetyConfig
@@ -69,3 +73,79 @@ def test_non_finite_commands_hold_the_last_safe_one() -> None:
 def test_config_checks() -> None:
     with pytest.raises(ValueError, match="below"):
         SafetyConfig(workspace_min=(1.0, 0.0, 0.0), workspace_max=(0.5, 1.0, 1.0))
+
+
+# -- orientation ---------------------------------------------------------------------------------
+ROTATIONS = SafetyConfig(
+    **{**BOX.__dict__, "max_rotation_speed_rad_s": 2.0, "max_rotation_from_reference_rad": 1.0}
+)
+
+
+def _turned(command: RobotCommand, rotvec: tuple[float, float, float]) -> RobotCommand:
+    """``command`` with its wrist turned by ``rotvec`` (wrist frame)."""
+    pose = command.wrist_pose.copy()
+    pose[:3, :3] = pose[:3, :3] @ Rotation.from_rotvec(rotvec).as_matrix()
+    return RobotCommand(pose, command.hand_joints)
+
+
+def _angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    return float(Rotation.from_matrix(R_a.T @ R_b).magnitude())
+
+
+def test_rotation_rate_is_limited_to_the_exact_angle_along_the_geodesic() -> None:
+    last = _command((0.4, 0.0, 0.2))
+    turn = np.array([0.3, -0.4, 0.0])  # 0.5 rad in one tick; the limit is 2 rad/s / 20 Hz = 0.1 rad
+    out = SafetyBox(ROTATIONS).clamp(_turned(last, tuple(turn)), T_BASE_CAMERA, last)
+    assert out.reasons == ("rotation_speed",)
+    R_last, R_out = last.wrist_pose[:3, :3], out.command.wrist_pose[:3, :3]
+    step = Rotation.from_matrix(R_last.T @ R_out).as_rotvec()
+    assert step == pytest.approx(turn * (0.1 / 0.5), abs=1e-12)  # 0.1 rad about the commanded axis
+    assert np.array_equal(out.command.wrist_pose[:3, 3], last.wrist_pose[:3, 3])  # position kept bit for bit
+
+
+def test_orientation_is_projected_onto_the_bound_around_the_start() -> None:
+    start = _command((0.4, 0.0, 0.2))
+    turn = np.array([0.0, 0.0, 1.6])  # 1.6 rad from the start; the bound is 1.0
+    command = _turned(start, tuple(turn))
+    box = SafetyBox(dataclasses.replace(ROTATIONS, max_rotation_speed_rad_s=None))
+    out = box.clamp(command, T_BASE_CAMERA, command, start.wrist_pose)
+    assert out.reasons == ("orientation",)
+    R_start, R_out = start.wrist_pose[:3, :3], out.command.wrist_pose[:3, :3]
+    assert Rotation.from_matrix(R_start.T @ R_out).as_rotvec() == pytest.approx([0.0, 0.0, 1.0], abs=1e-12)
+    # the nearest allowed orientation: on the geodesic, 0.6 rad short of the command
+    assert _angle(R_out, command.wrist_pose[:3, :3]) == pytest.approx(0.6, abs=1e-12)
+
+
+def test_both_rotation_limits_the_bound_first() -> None:
+    start = _command((0.4, 0.0, 0.2))
+    last = _turned(start, (0.8, 0.0, 0.0))
+    command = _turned(start, (2.0, 0.0, 0.0))
+    out = SafetyBox(ROTATIONS).clamp(command, T_BASE_CAMERA, last, start.wrist_pose)
+    assert out.reasons == ("orientation", "rotation_speed")  # 2.0 -> 1.0 (bound), then 0.1 past 0.8
+    R = out.command.wrist_pose[:3, :3]
+    rotvec = Rotation.from_matrix(start.wrist_pose[:3, :3].T @ R).as_rotvec()
+    assert rotvec == pytest.approx([0.9, 0.0, 0.0], abs=1e-12)
+
+
+def test_a_command_within_the_rotation_limits_passes_bit_for_bit() -> None:
+    start = _command((0.4, 0.0, 0.2))
+    last = _turned(start, (0.0, 0.5, 0.0))
+    command = _turned(start, (0.0, 0.59, 0.0))  # 0.09 rad from the last, 0.59 from the start
+    out = SafetyBox(ROTATIONS).clamp(command, T_BASE_CAMERA, last, start.wrist_pose)
+    assert out.command is command and out.reasons == ()
+
+
+def test_a_position_clamp_keeps_the_commanded_orientation_bit_for_bit() -> None:
+    start = _command((0.4, 0.0, 0.2))
+    command = _turned(_command((0.9, 0.0, 0.2)), (0.2, 0.1, 0.0))
+    out = SafetyBox(ROTATIONS).clamp(command, T_BASE_CAMERA, None, start.wrist_pose)
+    assert out.reasons == ("workspace",)
+    assert np.array_equal(out.command.wrist_pose[:3, :3], command.wrist_pose[:3, :3])
+
+
+def test_rotation_config_checks() -> None:
+    with pytest.raises(ValueError, match="max_rotation_speed_rad_s"):
+        SafetyConfig(max_rotation_speed_rad_s=0.0)
+    with pytest.raises(ValueError, match="max_rotation_from_reference_rad"):
+        SafetyConfig(max_rotation_from_reference_rad=2.0)
+    assert SafetyConfig(max_rotation_speed_rad_s=None, max_rotation_from_reference_rad=None)

@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 from motiontrans.evaluate.metrics import RolloutOutcome, summarize, write_metrics
@@ -34,3 +35,23 @@ def test_a_side_without_tasks_has_null_means(tmp_path) -> None:
     metrics = json.loads(path.read_text())
     assert metrics["mean"]["human_sr"] is None and metrics["mean"]["human_tasks"] == 0
     assert metrics["tasks"]["mango_bowl"]["score"] == TASKS.get("mango_bowl").rubric[0].points / 8
+
+
+def test_clamp_counts_per_task_when_the_rollouts_carry_them() -> None:
+    base = outcome("bread_bucket", 0, False)
+    rows = [
+        dataclasses.replace(base, seed=0, clamps=4, unreachable_ticks=1),
+        dataclasses.replace(base, seed=1, clamps=0, unreachable_ticks=0),
+        dataclasses.replace(base, seed=2, clamps=5, unreachable_ticks=2),
+        outcome("press_stapler", 0, False),  # no counts (the real-robot sheet): no keys
+    ]
+    tasks = summarize(rows)["tasks"]
+    assert {k: tasks["bread_bucket"][k] for k in ("clamps", "clamps_mean")} == {
+        "clamps": 9,
+        "clamps_mean": 3.0,
+    }
+    assert (
+        tasks["bread_bucket"]["unreachable_ticks"] == 3
+        and tasks["bread_bucket"]["unreachable_ticks_mean"] == 1.0
+    )
+    assert "clamps" not in tasks["press_stapler"] and "unreachable_ticks" not in tasks["press_stapler"]

@@ -5,20 +5,28 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import polars as pl
 import pytest
+from scipy.spatial.transform import Rotation
 
-from motiontrans.evaluate.policies import PolicySpec, make_policy
+from motiontrans.dataset.poses import state_from_pose
+from motiontrans.deploy.client import PolicyLink
+from motiontrans.evaluate.policies import PolicySpec, SimPolicyLink, make_policy
 from motiontrans.evaluate.recording import RolloutRecorder
 from motiontrans.evaluate.rollout import run_rollout
 from motiontrans.evaluate.run import (
     TIMINGS_FILE,
     EvaluateConfig,
+    Job,
+    JobResult,
     ReplayInputs,
     evaluate,
+    rollout_rows,
     table_markdown,
     timing_summary,
 )
+from motiontrans.evaluate.sim_robot import SimRobot
 from motiontrans.recording import validate_file
 from motiontrans.sim.env import FAILURE_TIMEOUT, MotionTransEnv
 
@@ -73,6 +81,12 @@ def test_evaluation_folder(tmp_path) -> None:
     }
     rows = pl.read_parquet(tmp_path / "rollouts.parquet")
     assert rows["task"].to_list() == ["press_mouse", "press_stapler"]
+    # the loop's clamp events (the scripted hand may touch its joint limits), never out of reach
+    assert rows.schema["clamps"] == pl.Int64 and rows.schema["unreachable_ticks"] == pl.Int64
+    assert rows["clamps"].to_list() == [len(r.result.log.of_kind("clamp")) for r in result.results]
+    assert rows["unreachable_ticks"].to_list() == [0, 0]
+    assert metrics["tasks"]["press_mouse"]["clamps"] == rows["clamps"][0]
+    assert metrics["tasks"]["press_mouse"]["unreachable_ticks_mean"] == 0.0
     assert rows["failure"].to_list() == ["", ""] and rows["success"].all()
     assert rows["stages"][0].to_list()[0]["counted"] is True
     assert not any(name.endswith("_s") for name in rows.columns)  # measured times: timings.parquet
@@ -106,3 +120,43 @@ def test_replay_of_robot_tasks_only_is_an_empty_evaluation(tmp_path: Path) -> No
     assert pl.read_parquet(out / "rollouts.parquet").height == 0
     assert (out / "contact_sheet.png").read_bytes()[:4] == b"\x89PNG" and (out / "tasks.png").is_file()
     assert list((out / "rollouts").iterdir()) == []
+
+
+class _ReachOut:
+    """Commands 1 m along the optical axis from the observed pose, the wrist turned 3 rad: out of
+    the workspace, the orientation bound and the arm's reach (a policy gone astray)."""
+
+    action_horizon = 16
+
+    def reset(self, episode, seed: int) -> None:
+        pass
+
+    def act(self, obs, t: float) -> np.ndarray:
+        pose = obs.wrist_poses[0].copy()
+        pose[:3, 3] += (0.0, 0.0, 1.0)
+        pose[:3, :3] = pose[:3, :3] @ Rotation.from_rotvec([0.0, 0.0, 3.0]).as_matrix()
+        return np.repeat(state_from_pose(pose, obs.hand_joints[0])[None], self.action_horizon, axis=0)
+
+
+class _ReachOutPolicy:
+    uses_images = False
+
+    def link(self, robot: SimRobot) -> PolicyLink:
+        return SimPolicyLink(_ReachOut(), robot, "reach_out")
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_policy_out_of_reach_is_clamped_to_the_time_limit(env) -> None:
+    config = EvaluateConfig()
+    result = run_rollout(env, _ReachOutPolicy(), config.loop(), 0, options={"max_steps": 30})
+    o = result.outcome
+    assert o.failure == FAILURE_TIMEOUT and result.steps == 30  # never ends at the first miss
+    assert result.log is not None
+    reasons = {r for e in result.log.of_kind("clamp") for r in e.detail["reasons"]}
+    assert {"workspace", "orientation", "rotation_speed"} <= reasons
+    assert o.clamps == 30  # the safety box changed every command
+    assert 0 < o.unreachable_ticks == env.unreachable_ticks < 30
+    row = rollout_rows(config, [JobResult(Job(TASK, 0), result)]).to_pylist()[0]
+    assert (row["clamps"], row["unreachable_ticks"]) == (30, o.unreachable_ticks)

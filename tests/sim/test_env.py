@@ -63,13 +63,45 @@ def test_holding_still_times_out(env) -> None:
         env.step(hold)
 
 
-def test_an_unreachable_command_ends_the_rollout(env) -> None:
-    env.reset(seed=0)
-    far = env.wrist_state()
+def test_an_unreachable_command_is_clamped_and_the_rollout_goes_on(env) -> None:
+    assert env.config.on_unreachable == "clamp"  # the default
+    env.reset(seed=0, options={"max_steps": 4})
+    start = env.wrist_state()
+    far = start.copy()
     far[:3] += (0.0, 0.0, 2.5)  # 2.5 m along the optical axis: beyond the arm
-    _, _, terminated, truncated, info = env.step(far)
+    distances = []
+    for k in range(3):
+        _, _, terminated, truncated, info = env.step(far)
+        assert not terminated and not truncated and info["clamped"]
+        assert env.unreachable_ticks == k + 1
+        # the arm was sent to a reachable pose (its IK solve reaches it), not after the command
+        assert info["ik_error_m"] <= env.config.unreachable_m
+        distances.append(float(np.linalg.norm(env.wrist_state()[:3] - far[:3])))
+    assert distances[0] < 2.5 and distances[2] <= distances[0]  # towards the command, never back
+    _, _, terminated, truncated, info = env.step(env.wrist_state())  # reachable: sent as it is
+    assert not info["clamped"] and truncated and not terminated
+    assert info["failure"] == FAILURE_TIMEOUT and info["unreachable_ticks"] == 3 == env.unreachable_ticks
+    env.reset(seed=0)
+    assert env.unreachable_ticks == 0
+
+
+def test_an_unreachable_command_ends_the_rollout_with_stop() -> None:
+    env = MotionTransEnv(TASK, **SIZE, on_unreachable="stop")
+    try:
+        env.reset(seed=0)
+        far = env.wrist_state()
+        far[:3] += (0.0, 0.0, 2.5)
+        _, _, terminated, truncated, info = env.step(far)
+    finally:
+        env.close()
     assert terminated and not truncated
     assert info["failure"] == FAILURE_UNREACHABLE and not info["success"]
+    assert not info["clamped"] and info["unreachable_ticks"] == 0
+
+
+def test_unknown_on_unreachable_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="on_unreachable"):
+        MotionTransEnv(TASK, **SIZE, on_unreachable="ignore")
 
 
 def test_unknown_task_is_a_config_error() -> None:
