@@ -34,8 +34,8 @@ demo: $(STAMP)
 	$(BIN)/motiontrans index data/raw --out sessions.yaml
 	$(BIN)/dvc repro
 	@echo "dataset: data/dataset   report: data/report/report.md   training view: data/training_view/metrics.json"
-	@echo "policy: data/models/default   evaluation: data/evaluate/default (scripted: data/evaluate/scripted, replay: data/evaluate/replay)"
-	@cat data/evaluate/default/table.md
+	@echo "policy: data/models/default   evaluation: data/evaluate/default (scripted: data/evaluate/scripted, replay: data/evaluate/replay, labels: data/evaluate/labels)"
+	@cat data/evaluate/labels/table.md data/evaluate/default/table.md
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -342,6 +342,67 @@ stages:
     plots:
       - data/evaluate/replay/tasks.png:
           cache: true
+  # The oracle: each robot episode's own action chunks (the dataset's labels) through the policy path.
+  evaluate_labels:
+    cmd: >-
+      motiontrans evaluate --policy labels --dataset data/dataset --raw data/raw
+      --out data/evaluate/labels --params params.yaml
+    deps:
+      - data/dataset
+      - data/raw
+      - motiontrans/sim
+      - motiontrans/evaluate
+      - motiontrans/policy
+      - motiontrans/robots
+      - motiontrans/human
+      - motiontrans/calibration
+      - motiontrans/recording
+      - motiontrans/dataset/__init__.py
+      - motiontrans/dataset/chunking.py
+      - motiontrans/dataset/images.py
+      - motiontrans/dataset/imagestore.py
+      - motiontrans/dataset/loader.py
+      - motiontrans/dataset/normalize.py
+      - motiontrans/dataset/poses.py
+      - motiontrans/dataset/schema.py
+      - motiontrans/dataset/stats.py
+      - motiontrans/buckets.py
+      - motiontrans/config.py
+      - motiontrans/errors.py
+      - motiontrans/geometry.py
+      - motiontrans/interim.py
+      - motiontrans/io.py
+      - motiontrans/mjcf_xml.py
+      - motiontrans/registry.py
+      - motiontrans/workspace.py
+      - motiontrans/deploy/__init__.py
+      - motiontrans/deploy/client.py
+      - motiontrans/deploy/executor.py
+      - motiontrans/deploy/loop.py
+      - motiontrans/deploy/protocol.py
+      - motiontrans/deploy/robot.py
+      - motiontrans/deploy/safety.py
+      - motiontrans/deploy/serve_process.py
+      - motiontrans/deploy/server.py
+      - motiontrans/deploy/session.py
+      - motiontrans/deploy/wire.py
+      - commands/cli.py
+      - commands/serve_policy.py
+      - stages/evaluate.py
+      - stages/common.py
+    params:
+      - evaluate
+    outs:
+      - data/evaluate/labels/rollouts
+      - data/evaluate/labels/rollouts.parquet
+      - data/evaluate/labels/table.md
+      - data/evaluate/labels/contact_sheet.png
+    metrics:
+      - data/evaluate/labels/metrics.json:
+          cache: true
+    plots:
+      - data/evaluate/labels/tasks.png:
+          cache: true
   evaluate:
     cmd: >-
       motiontrans evaluate --model data/models/default --replayable data/evaluate/replay/metrics.json

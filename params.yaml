@@ -176,20 +176,24 @@ finetune:                           # few-shot: the trained policy + N robot dem
 
 
 evaluate:                           # policy rollouts in simulation, on held-out arrangements
-  policy: model                     # model | scripted | replay | hold (the stages' --policy overrides it)
+  policy: model                     # model | scripted | replay | labels | hold (the stages' --policy overrides it)
   tasks: [bread_bucket, banana_plate, toy_bear_box, press_stapler, close_laptop,   # every synth task:
           bread_pad, bread_platform, mango_bowl, capybara_ppad, press_mouse, push_cube]  # replay covers every human session
   arrangements: 3                   # per task (paper: 10)
   seed_set: 0                       # disjoint from every data seed by construction
-  scene: green_table                # another scene: an unseen background
+  scene: mixed                      # mixed: each arrangement draws its scene as synth.scene: mixed does (where
+                                    # the policy was trained); a scene name: that one for every arrangement
   width: 640                        # rendered camera frame (the policy's crop scales with it)
   height: 360
   time_limit_s: null                # null: time_limit_factor x the task's longest scripted demo
   time_limit_factor: 2.0
   ensemble: false                   # temporal ensembling (4 chunks, weights exp(-0.1 i))
   execute_steps: 8                  # of T_A = 16, then re-plan (paper)
-  anchor: measured                  # measured (paper) | commanded: the pose relative actions start from
-  distractors: true
+  anchor: commanded                 # measured (paper) | commanded: the pose relative actions start from;
+                                    # commanded: evaluate_labels (the dataset's own chunks) SR 1.00 on all 6
+                                    # robot tasks (12/12 episodes), measured 0.33 (4/12): the servo's lag
+  distractors: false                # no clutter props (the demo's data has each scene's clutter in 50-80 % of
+                                    # its episodes); evaluate_generalization adds it (--distractors)
   workers: 2                        # rollout processes
   record: true                      # each rollout as a format-v1 robot recording
   policy_seed: 0

@@ -66,3 +66,69 @@ stages:
     plots:
       - data/evaluate/finetuned/tasks.png:
           cache: true
+  # Generalisation, beside the default evaluation (the training scene distribution, no clutter): the
+  # default policy in one fixed scene for every arrangement, with the scene's clutter props. Run it
+  # on data synthesised without that scene (synth.scene: another one) for an unseen background; the
+  # demo's synth.scene: mixed has seen every scene.
+  evaluate_generalization:
+    wdir: ..
+    cmd: >-
+      motiontrans evaluate --model data/models/default --replayable data/evaluate/replay/metrics.json
+      --scene green_table --distractors --out data/evaluate/generalization --params params.yaml
+    deps:
+      - data/models/default/ema.safetensors
+      - data/models/default/policy.json
+      - data/evaluate/replay/metrics.json
+      - motiontrans/sim
+      - motiontrans/evaluate
+      - motiontrans/policy
+      - motiontrans/robots
+      - motiontrans/human
+      - motiontrans/calibration
+      - motiontrans/recording
+      - motiontrans/dataset/__init__.py
+      - motiontrans/dataset/chunking.py
+      - motiontrans/dataset/images.py
+      - motiontrans/dataset/imagestore.py
+      - motiontrans/dataset/loader.py
+      - motiontrans/dataset/normalize.py
+      - motiontrans/dataset/poses.py
+      - motiontrans/dataset/schema.py
+      - motiontrans/dataset/stats.py
+      - motiontrans/buckets.py
+      - motiontrans/config.py
+      - motiontrans/errors.py
+      - motiontrans/geometry.py
+      - motiontrans/interim.py
+      - motiontrans/io.py
+      - motiontrans/mjcf_xml.py
+      - motiontrans/registry.py
+      - motiontrans/workspace.py
+      - motiontrans/deploy/__init__.py
+      - motiontrans/deploy/client.py
+      - motiontrans/deploy/executor.py
+      - motiontrans/deploy/loop.py
+      - motiontrans/deploy/protocol.py
+      - motiontrans/deploy/robot.py
+      - motiontrans/deploy/safety.py
+      - motiontrans/deploy/serve_process.py
+      - motiontrans/deploy/server.py
+      - motiontrans/deploy/session.py
+      - motiontrans/deploy/wire.py
+      - commands/cli.py
+      - commands/serve_policy.py
+      - stages/evaluate.py
+      - stages/common.py
+    params:
+      - evaluate
+    outs:
+      - data/evaluate/generalization/rollouts
+      - data/evaluate/generalization/rollouts.parquet
+      - data/evaluate/generalization/table.md
+      - data/evaluate/generalization/contact_sheet.png
+    metrics:
+      - data/evaluate/generalization/metrics.json:
+          cache: true
+    plots:
+      - data/evaluate/generalization/tasks.png:
+          cache: true

@@ -5,7 +5,10 @@ recordings and a contact sheet; see :mod:`motiontrans.evaluate.run`).
 Params: ``evaluate`` (EvaluateConfig: policy, tasks, arrangements, seed set, scene, ensembling,
 time limit, workers, transport: the model in this process or through a policy server).
 ``--policy`` overrides the section's policy, so the calibration runs (``--policy scripted``;
-``--policy replay`` with the prepared, raw and calibration folders) read the same section.
+``--policy replay`` with the prepared, raw and calibration folders; ``--policy labels`` with the
+shard dataset and the raw folder) read the same section. ``--scene`` and ``--distractors`` override
+``evaluate.scene`` / ``evaluate.distractors`` (the generalisation evaluation: an unseen scene with
+its clutter).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from pathlib import Path  # noqa: E402
 import typer  # noqa: E402
 
 from motiontrans.errors import MotionTransError  # noqa: E402
-from motiontrans.evaluate.run import EvaluateConfig, ReplayInputs  # noqa: E402
+from motiontrans.evaluate.run import EvaluateConfig, LabelInputs, ReplayInputs  # noqa: E402
 from stages.common import PARAMS_OPTION, fail, setup_logging, stage_config  # noqa: E402
 
 PARAMS_SECTION = "evaluate"
@@ -33,10 +36,11 @@ def run_evaluate(
     model: Path | None,
     replay: ReplayInputs | None = None,
     replayable: Path | None = None,
+    labels: LabelInputs | None = None,
 ) -> str:
     from motiontrans.evaluate.run import evaluate, timing_summary
 
-    result = evaluate(config, out_dir, checkpoint=model, replay=replay, replayable=replayable)
+    result = evaluate(config, out_dir, checkpoint=model, replay=replay, replayable=replayable, labels=labels)
     return result.table + timing_summary(result.timings)
 
 
@@ -47,7 +51,12 @@ def register(app: typer.Typer) -> None:
         model: Path | None = typer.Option(None, "--model", help="Model folder (policy model)."),
         policy: str | None = typer.Option(None, "--policy", help="Override evaluate.policy."),
         prepared: Path = typer.Option(Path("data/prepared"), "--prepared", help="replay: prepared episodes."),
-        raw: Path = typer.Option(Path("data/raw"), "--raw", help="replay: the raw recordings."),
+        raw: Path = typer.Option(Path("data/raw"), "--raw", help="replay, labels: the raw recordings."),
+        dataset: Path = typer.Option(Path("data/dataset"), "--dataset", help="labels: the shard dataset."),
+        scene: str | None = typer.Option(None, "--scene", help="Override evaluate.scene (a scene or mixed)."),
+        distractors: bool | None = typer.Option(
+            None, "--distractors/--no-distractors", help="Override evaluate.distractors."
+        ),
         calibration: Path = typer.Option(
             Path("data/calibration"), "--calibration", help="replay: calibration results."
         ),
@@ -60,9 +69,12 @@ def register(app: typer.Typer) -> None:
         setup_logging()
         try:
             config = stage_config(EvaluateConfig, params, PARAMS_SECTION)
-            if policy is not None:
-                config = dataclasses.replace(config, policy=policy)
+            overrides = {"policy": policy, "scene": scene, "distractors": distractors}
+            given = {key: value for key, value in overrides.items() if value is not None}
+            if given:
+                config = dataclasses.replace(config, **given)  # type: ignore[arg-type]
             replay = ReplayInputs(prepared, raw, calibration) if config.policy == "replay" else None
-            typer.echo(run_evaluate(config, out, model, replay, replayable))
+            labels = LabelInputs(dataset, raw) if config.policy == "labels" else None
+            typer.echo(run_evaluate(config, out, model, replay, replayable, labels))
         except MotionTransError as exc:
             raise fail(exc) from exc

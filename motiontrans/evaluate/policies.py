@@ -11,9 +11,12 @@ the policy rate), chunks of absolute states (T, 15) in the camera frame out.
   calibration: it must succeed);
 - ``hold``: holds the start pose (the do-nothing baseline: it scores 0, failure ``timeout``);
 - ``replay``: one human episode's transformed data as chunk-relative actions
-  (:mod:`motiontrans.evaluate.replay`; the spec names the episode).
+  (:mod:`motiontrans.evaluate.replay`; the spec names the episode);
+- ``labels``: one robot episode's own normalised action chunks from the shard dataset, decoded by
+  the function that decodes a model's (:mod:`motiontrans.evaluate.labels`; the spec names the
+  episode): the oracle, it must succeed where ``scripted`` does.
 
-The calibration policies (scripted, hold, replay) read what a robot could not know (the episode:
+The calibration policies (scripted, hold, replay, labels) read what a robot could not know (the episode:
 the arrangement, the camera) and the time since the start; :class:`SimPolicyLink` gives them both
 from the :class:`~motiontrans.evaluate.sim_robot.SimRobot` they drive.
 """
@@ -40,6 +43,7 @@ from motiontrans.registry import Registry
 from motiontrans.sim.env import Episode
 
 if TYPE_CHECKING:
+    from motiontrans.evaluate.labels import LabelData, LabelSource
     from motiontrans.evaluate.replay import ReplayData, ReplaySource
 
 # The calibration policies' view: the paper's T_P = 2 states, one frame, chunks of T_A = 16 whose
@@ -57,6 +61,7 @@ class PolicySpec:
     source: ReplaySource | None = None  # replay: the human episode
     transport: str = "local"  # model: TRANSPORTS (local | server)
     url: str | None = None  # model over transport server: the policy server's ws:// URL
+    labels: LabelSource | None = None  # labels: the robot episode of the shard dataset
 
 
 class EvaluationPolicy(Protocol):
@@ -72,7 +77,9 @@ class EvaluationPolicy(Protocol):
 
 
 class CalibrationPolicy(Protocol):
-    """A policy that reads the episode and the time (scripted, hold, replay)."""
+    """A policy that reads the episode and the time (scripted, hold, replay, labels). One may
+    also have ``action_start`` (its chunks' first action is for step k + action_start; default
+    :data:`CALIBRATION_ACTION_START`)."""
 
     action_horizon: int
 
@@ -93,7 +100,9 @@ class SimPolicyLink:
             "observation": ObservationSpec(
                 CALIBRATION_PROPRIO_HORIZON, 1, (task,), tuple(EMBODIMENTS)
             ).to_wire(),
-            "action": ActionSpec(policy.action_horizon, CALIBRATION_ACTION_START).to_wire(),
+            "action": ActionSpec(
+                policy.action_horizon, int(getattr(policy, "action_start", CALIBRATION_ACTION_START))
+            ).to_wire(),
         }
 
     @property
@@ -194,6 +203,34 @@ class ReplayPolicy:
         return relative_chunk(self.data, np.asarray(obs.wrist_poses[-1]), t, self.action_horizon)
 
 
+class LabelsPolicy:
+    """A robot episode's own normalised action chunks (the dataset's labels), decoded at the
+    observation's current pose by :meth:`PolicyTransform.actions`, exactly as ``Policy.act``
+    decodes a model's output: the oracle of the one path (see :mod:`motiontrans.evaluate.labels`)."""
+
+    def __init__(self, spec: PolicySpec, data: LabelData | None = None) -> None:
+        """``data``: the episode already loaded (else it is loaded from ``spec.labels``)."""
+        from motiontrans.evaluate.labels import LabelDataset, check_chunking
+
+        if data is None:
+            if spec.labels is None:
+                raise ConfigError("policy labels needs a robot episode of a shard dataset (LabelSource)")
+            data = LabelDataset(spec.labels.dataset).load(spec.labels)
+        check_chunking(data, spec.policy_hz)
+        self.data = data
+        self.action_horizon = data.action_horizon
+        self.action_start = data.action_start
+
+    def reset(self, episode: Episode, seed: int) -> None:
+        pass
+
+    def act(self, obs: Observation, t: float) -> FloatArray:
+        from motiontrans.evaluate.labels import label_states
+
+        code = self.data.transform.embodiment_code(obs.embodiment)
+        return label_states(self.data, np.asarray(obs.wrist_poses, dtype=np.float64)[-1], t, code)
+
+
 # -- model: in-process or served ------------------------------------------------------------------
 def _local(spec: PolicySpec) -> PolicyLink:
     if spec.checkpoint is None:
@@ -242,6 +279,7 @@ POLICIES: Registry[Callable[[PolicySpec], EvaluationPolicy]] = Registry("policy"
 POLICIES.add("scripted", _calibration(ScriptedPolicy))
 POLICIES.add("replay", _calibration(ReplayPolicy))
 POLICIES.add("hold", _calibration(HoldPolicy))
+POLICIES.add("labels", _calibration(LabelsPolicy))
 POLICIES.add("model", ModelPolicy)
 
 
@@ -252,3 +290,8 @@ def make_policy(spec: PolicySpec) -> EvaluationPolicy:
 def replay_policy(spec: PolicySpec, data: ReplayData) -> EvaluationPolicy:
     """The replay of one already loaded (and trimmed) human episode."""
     return _Calibration(spec, ReplayPolicy(spec, data))
+
+
+def labels_policy(spec: PolicySpec, data: LabelData) -> EvaluationPolicy:
+    """The labels of one already loaded robot episode."""
+    return _Calibration(spec, LabelsPolicy(spec, data))

@@ -58,6 +58,7 @@ from motiontrans.evaluate.policies import (
     TRANSPORTS,
     EvaluationPolicy,
     PolicySpec,
+    labels_policy,
     make_policy,
     replay_policy,
 )
@@ -67,8 +68,9 @@ from motiontrans.evaluate.sim_robot import SimRobot
 from motiontrans.io import write_bytes_atomic
 
 if TYPE_CHECKING:
+    from motiontrans.evaluate.labels import LabelDataset, LabelSource
     from motiontrans.evaluate.replay import ReplaySource
-from motiontrans.sim.episode import seed_text
+from motiontrans.sim.episode import evaluation_rng, seed_text
 from motiontrans.sim.robot_demo import ROBOT_HZ
 from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
 from motiontrans.sim.tasks import TASKS
@@ -78,23 +80,30 @@ log = logging.getLogger(__name__)
 # The embedded default: a few human and robot tasks of the synth set (the demo policy knows them).
 DEFAULT_TASKS = ("bread_bucket", "banana_plate", "press_stapler", "bread_pad", "press_mouse", "push_cube")
 ROLLOUTS_DIR = "rollouts"
+# evaluate.scene: each arrangement draws its scene uniformly over SCENES, as synth.scene: mixed
+# draws the training data's (motiontrans.sim.synth.MIXED_SCENES): evaluation where it was trained.
+MIXED_SCENES = "mixed"
 
 
 @dataclass(frozen=True)
 class EvaluateConfig:
     """Params section ``evaluate``."""
 
-    policy: str = "model"  # a POLICIES name: model | scripted | replay | hold
+    policy: str = "model"  # a POLICIES name: model | scripted | replay | labels | hold
     tasks: tuple[str, ...] = DEFAULT_TASKS
     arrangements: int = 10  # per task, as in the paper
     seed_set: int = 0  # evaluation seed set (disjoint from every data seed by construction)
-    scene: str = DEFAULT_SCENE  # an unseen background: any other scene
+    scene: str = DEFAULT_SCENE  # a SCENES name, or mixed: each arrangement draws one (evaluation_scene)
     width: int = 640  # rendered camera frame (the policy's crop scales with it)
     height: int = 360
     time_limit_s: float | None = None  # None: time_limit_factor x the task's longest scripted demo
     time_limit_factor: float = 2.0
     ensemble: bool = False  # temporal ensembling (4 chunks, weights exp(-0.1 i))
-    anchor: str = "measured"  # the pose relative actions start from: measured | commanded
+    # The pose relative actions start from: measured | commanded. Commanded: the labels oracle on
+    # 12 robot episodes (6 tasks x 2) scores SR 1.00 on every task with it, 0.33 with measured (the
+    # labels are steps between measured poses; the 20 Hz servo lags its command, so re-anchoring on
+    # the measured pose at every plan loses the lag, the pressing depth and the grasp closure).
+    anchor: str = "commanded"
     execute_steps: int = 8  # policy steps executed before re-planning (of T_A = 16)
     distractors: bool = True  # the scene's own clutter
     workers: int = 2  # rollout processes (1: in this process)
@@ -113,8 +122,10 @@ class EvaluateConfig:
             raise ConfigError(f"evaluate.tasks: unknown task(s) {', '.join(unknown)}")
         if len(set(self.tasks)) != len(self.tasks) or not self.tasks:
             raise ConfigError("evaluate.tasks: list each task once, at least one")
-        if self.scene not in SCENES:
-            raise ConfigError(f"evaluate.scene: unknown scene {self.scene!r} (known: {', '.join(SCENES)})")
+        if self.scene != MIXED_SCENES and self.scene not in SCENES:
+            raise ConfigError(
+                f"evaluate.scene: unknown scene {self.scene!r} (known: {', '.join(SCENES)}, {MIXED_SCENES})"
+            )
         checks = [
             (self.arrangements >= 1, "arrangements must be >= 1"),
             (self.workers >= 1, "workers must be >= 1"),
@@ -146,7 +157,8 @@ class EvaluateConfig:
 class Job:
     task: str
     index: int
-    source: ReplaySource | None = None  # replay: the human episode (index: its rank in the task)
+    # replay: the human episode; labels: the robot episode (index: its rank in the task)
+    source: ReplaySource | LabelSource | None = None
 
     @property
     def session_id(self) -> str:
@@ -163,10 +175,28 @@ class ReplayInputs:
 
 
 @dataclass(frozen=True)
+class LabelInputs:
+    """Where labels finds the robot episodes: the shards stage's dataset and the raw recordings."""
+
+    dataset: Path
+    raw: Path
+
+
+@dataclass(frozen=True)
 class JobResult:
     job: Job
     result: RolloutResult
     frames: list[np.ndarray] = field(default_factory=list)
+
+
+def evaluation_scene(config: EvaluateConfig, task: str, index: int) -> str:
+    """The scene of evaluation arrangement ``index`` of ``task``: ``evaluate.scene``, or for
+    ``mixed`` one drawn uniformly over SCENES (synth's mixed distribution) from the evaluation seed
+    set, the task and the index: a pure function, from seeds disjoint from every data seed."""
+    if config.scene != MIXED_SCENES:
+        return config.scene
+    names = SCENES.names()
+    return names[int(evaluation_rng(config.seed_set, task, index, "scene").integers(len(names)))]
 
 
 def policy_seed(config: EvaluateConfig, job: Job) -> int:
@@ -178,23 +208,29 @@ def policy_seed(config: EvaluateConfig, job: Job) -> int:
 
 
 class _Worker:
-    """One process's state: the policy and one simulated robot per task."""
+    """One process's state: the policy and one simulated robot per (task, scene, clutter)."""
 
     def __init__(self, config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
         self.config = config
         self.spec = spec
         self.out_dir = out_dir
-        # replay builds one policy per episode (in run); every other policy is built once
-        self.policy: EvaluationPolicy | None = make_policy(spec) if spec.name != "replay" else None
-        self.envs: dict[tuple[str, str], Any] = {}
-        self.robots: dict[tuple[str, str], SimRobot] = {}
+        # replay and labels build one policy per episode (in run); every other policy is built once
+        per_episode = spec.name in ("replay", "labels")
+        self.policy: EvaluationPolicy | None = None if per_episode else make_policy(spec)
+        self.uses_images = self.policy.uses_images if self.policy is not None else False
+        self.envs: dict[tuple[str, str, bool], Any] = {}
+        self.robots: dict[int, SimRobot] = {}  # id(env) -> its robot
         self.limits: dict[str, int] = {}
+        self.label_sets: dict[Path, LabelDataset] = {}  # labels: each shard folder opened once
 
-    def env(self, task: str, scene: str, uses_images: bool) -> Any:
+    def env(self, task: str, scene: str, distractors: bool | None = None) -> Any:
+        """The (cached) world of ``task`` in ``scene``; ``distractors``: with the scene's clutter
+        props (None: ``evaluate.distractors``; a recorded episode's clutter needs them)."""
         from motiontrans.sim.env import MotionTransEnv
 
-        if (task, scene) not in self.envs:
-            c = self.config
+        c = self.config
+        key = (task, scene, c.distractors if distractors is None else distractors)
+        if key not in self.envs:
             env = MotionTransEnv(
                 task,
                 scene,
@@ -202,38 +238,62 @@ class _Worker:
                 height=c.height,
                 seed_set=c.seed_set,
                 time_limit_factor=c.time_limit_factor,
-                distractors=c.distractors,
-                render_images=uses_images or c.record,
+                distractors=key[2],
+                render_images=self.uses_images or c.record,
             )
-            self.envs[(task, scene)] = env
-            self.robots[(task, scene)] = SimRobot(env)
-            if task in self.limits:
-                pass
-            elif c.time_limit_s is not None:
+            self.envs[key] = env
+            self.robots[id(env)] = SimRobot(env)
+        return self.envs[key]
+
+    def limit(self, task: str) -> int:
+        """The time limit (control ticks) of the arrangements of ``task``: ``time_limit_s``, else the
+        longest scripted demonstration over the evaluated arrangements, each in its own scene."""
+        c = self.config
+        if task not in self.limits:
+            if c.time_limit_s is not None:
                 self.limits[task] = math.ceil(c.time_limit_s * ROBOT_HZ)
-            else:  # the longest scripted demonstration over the evaluated arrangements
-                self.limits[task] = max(env.draw(i).max_steps for i in range(c.arrangements))
-        return self.envs[(task, scene)]
+            else:
+                self.limits[task] = max(
+                    self.env(task, evaluation_scene(c, task, i)).draw(i).max_steps
+                    for i in range(c.arrangements)
+                )
+        return self.limits[task]
+
+    def label_set(self, root: Path) -> LabelDataset:
+        from motiontrans.evaluate.labels import LabelDataset
+
+        if root not in self.label_sets:
+            self.label_sets[root] = LabelDataset(root)
+        return self.label_sets[root]
 
     def run(self, job: Job) -> JobResult:
+        from motiontrans.evaluate.labels import LabelSource
+
         c = self.config
         policy = self.policy
         options: dict[str, Any] = {}
-        scene = c.scene
         label = job.session_id
-        if job.source is not None:
+        if isinstance(job.source, LabelSource):
+            from motiontrans.evaluate.labels import labels_options
+
+            data = self.label_set(job.source.dataset).load(job.source)
+            env = self.env(job.task, data.scene, bool(data.distractors) or c.distractors)
+            policy = labels_policy(dataclasses.replace(self.spec, labels=job.source), data)
+            options = labels_options(data, c.time_limit_factor)
+        elif job.source is not None:
             from motiontrans.evaluate.replay import load_replay, replay_options, trim_to_reachable_start
 
-            scene = job.source.scene or c.scene
-            env = self.env(job.task, scene, False)
-            data, dropped = trim_to_reachable_start(load_replay(job.source), env.reachable)
-            policy = replay_policy(dataclasses.replace(self.spec, source=job.source), data)
-            options = replay_options(data, c.time_limit_factor)
+            scene = job.source.scene or evaluation_scene(c, job.task, job.index)
+            data_r = load_replay(job.source)
+            env = self.env(job.task, scene, bool(data_r.distractors) or c.distractors)
+            data_r, dropped = trim_to_reachable_start(data_r, env.reachable)
+            policy = replay_policy(dataclasses.replace(self.spec, source=job.source), data_r)
+            options = replay_options(data_r, c.time_limit_factor)
             label = f"{job.session_id} (from frame {dropped})" if dropped else job.session_id
+        else:
+            env = self.env(job.task, evaluation_scene(c, job.task, job.index))
+            options["max_steps"] = self.limit(job.task)
         assert policy is not None
-        env = self.env(job.task, scene, policy.uses_images)
-        if "max_steps" not in options:
-            options["max_steps"] = self.limits[job.task]
         sampler = FrameSampler()
         sinks: list[RolloutRecorder | FrameSampler] = [sampler]
         recorder = None
@@ -254,7 +314,7 @@ class _Worker:
                 options=options,
                 sink=Sinks(sinks),
                 label=label,
-                robot=self.robots[(job.task, scene)],
+                robot=self.robots[id(env)],
             )
         except BaseException:
             if recorder is not None:
@@ -299,8 +359,17 @@ def _run(job: Job) -> JobResult:
     return _WORKER.run(job)
 
 
-def jobs(config: EvaluateConfig, replay: ReplayInputs | None = None) -> list[Job]:
-    """(task, arrangement) pairs; for replay, one job per human episode of the tasks."""
+def jobs(
+    config: EvaluateConfig, replay: ReplayInputs | None = None, labels: LabelInputs | None = None
+) -> list[Job]:
+    """(task, arrangement) pairs; for replay, one job per human episode of the tasks; for labels,
+    one per robot episode of the tasks in the shard dataset."""
+    if config.policy == "labels":
+        if labels is None:
+            raise ConfigError("evaluate: policy labels needs the shard dataset and the raw folder")
+        from motiontrans.evaluate.labels import find_label_sources
+
+        return _ranked(find_label_sources(labels.dataset, labels.raw, config.tasks))
     if config.policy != "replay":
         return [Job(task, i) for task in config.tasks for i in range(config.arrangements)]
     if replay is None:
@@ -308,9 +377,14 @@ def jobs(config: EvaluateConfig, replay: ReplayInputs | None = None) -> list[Job
     from motiontrans.evaluate.replay import find_sources
 
     sources = find_sources(replay.prepared, replay.raw, replay.calibration, config.tasks)
+    return _ranked(sorted(sources, key=lambda s: (s.task, s.session_id)))
+
+
+def _ranked(sources: Sequence[ReplaySource | LabelSource]) -> list[Job]:
+    """One job per recorded episode, in the given order; index: its rank in its task."""
     ranks: dict[str, int] = {}
     out = []
-    for source in sorted(sources, key=lambda s: (s.task, s.session_id)):
+    for source in sources:
         out.append(Job(source.task, ranks.setdefault(source.task, 0), source))
         ranks[source.task] += 1
     return out
@@ -525,9 +599,11 @@ def evaluate(
     checkpoint: Path | str | None = None,
     replay: ReplayInputs | None = None,
     replayable: Path | str | None = None,
+    labels: LabelInputs | None = None,
 ) -> EvaluationResult:
     """Run the evaluation and write ``out_dir`` (see the module docstring). ``replayable``: a replay
-    run's metrics.json, whose SR per human task becomes the table's "replayable" column."""
+    run's metrics.json, whose SR per human task becomes the table's "replayable" column.
+    ``replay`` / ``labels``: where policy replay / labels finds its episodes."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     spec = PolicySpec(
@@ -551,6 +627,8 @@ def evaluate(
         header += f" ({spec.checkpoint}, trained for {steps} steps)"
     if config.policy == "replay":
         header += ", the human episodes in their own scenes (replayable: SR of replay per human task)"
+    elif config.policy == "labels":
+        header += ", the robot episodes' own action chunks in their own scenes (the oracle)"
     else:
         header += (
             f", seed set {config.seed_set}, scene {config.scene}, {config.arrangements} arrangements a task"
@@ -560,11 +638,17 @@ def evaluate(
     recordings.mkdir(parents=True, exist_ok=True)
     for stale in recordings.glob("*.mcap"):  # a rerun writes the current set only
         os.unlink(stale)
-    todo = jobs(config, replay)
-    if not todo and config.policy != "replay":
+    todo = jobs(config, replay, labels)
+    if not todo and config.policy not in ("replay", "labels"):
         raise ConfigError(f"evaluate: nothing to roll out for tasks {', '.join(config.tasks)}")
-    if not todo:  # robot tasks only: nothing is replayable, and the evaluation says so (no rows)
-        log.info("evaluate: no human episode of %s to replay: an empty evaluation", ", ".join(config.tasks))
+    if not todo:  # no episode of that side: nothing to replay, and the evaluation says so (no rows)
+        side = "human" if config.policy == "replay" else "robot"
+        log.info(
+            "evaluate: no %s episode of %s to %s: an empty evaluation",
+            side,
+            ", ".join(config.tasks),
+            config.policy,
+        )
     with contextlib.ExitStack() as stack:
         if config.policy == "model" and config.transport == "server" and not config.server_url:
             assert spec.checkpoint is not None
