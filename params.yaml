@@ -199,6 +199,11 @@ evaluate:                           # policy rollouts in simulation, on held-out
   policy_seed: 0
   transport: local                  # model: local (in this process) | server (through a policy server)
   server_url: null                  # transport server: ws://HOST:PORT; null: serve-policy on a free loopback port for the run
+  on_unreachable: clamp             # clamp: a command out of reach goes to the nearest reachable pose, the rollout
+                                    # goes on (rollouts.parquet unreachable_ticks) | stop: it ends (failure unreachable)
+  max_rotation_speed_rad_s: 2.0     # safety box: wrist turn per second (scripted demos: at most 1.06 rad/s here); null: off
+  max_rotation_from_reference_rad: 1.2  # safety box: from the episode's start orientation (scripted demos of these
+                                    # tasks: at most 0.83 rad, close_laptop; pour/unplug tasks need null); null: off
 
 export_lerobot:                     # the shards as a LeRobotDataset v3.0 folder (exports/dvc.yaml, not in plain dvc repro)
   images: jpeg                      # jpeg (the JPEG bytes as they are) | video (AV1 mp4 through PyAV)

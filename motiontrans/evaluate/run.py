@@ -111,6 +111,13 @@ class EvaluateConfig:
     policy_seed: int = 0
     transport: str = "local"  # model: TRANSPORTS: local (in this process) | server (policy server)
     server_url: str | None = None  # transport server: ws://HOST:PORT; None: serve the model for the run
+    # A command out of the arm's reach: ON_UNREACHABLE (motiontrans.sim.env): clamp (to the nearest
+    # reachable pose, the rollout goes on) | stop (the rollout ends, failure unreachable).
+    on_unreachable: str = "clamp"
+    # The safety box's orientation limits (SafetyConfig; null: off): turn rate, and the bound around
+    # the episode's start orientation (scripted demos of the evaluated tasks: at most 0.83 rad).
+    max_rotation_speed_rad_s: float | None = 2.0
+    max_rotation_from_reference_rad: float | None = 1.2
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -146,11 +153,20 @@ class EvaluateConfig:
 
     def loop(self) -> LoopConfig:
         """The deployment's control loop as the evaluation runs it: the paper's schedule (10 Hz
-        model, 20 Hz control, T_A = 16, execute 8), inline planning, the default safety box."""
+        model, 20 Hz control, T_A = 16, execute 8), inline planning, the default safety box with
+        the evaluation's orientation limits. (``__post_init__`` calls it: it also checks
+        ``on_unreachable``, which the env reads.)"""
+        from motiontrans.sim.env import ON_UNREACHABLE
+
+        ON_UNREACHABLE.get(self.on_unreachable)  # ConfigError naming the known ones
         executor = ExecutorConfig(
             execute_steps=self.execute_steps, ensemble=self.ensemble, anchor=self.anchor
         )
-        return LoopConfig(executor=executor, safety=SafetyConfig(), planner="sync")
+        safety = SafetyConfig(
+            max_rotation_speed_rad_s=self.max_rotation_speed_rad_s,
+            max_rotation_from_reference_rad=self.max_rotation_from_reference_rad,
+        )
+        return LoopConfig(executor=executor, safety=safety, planner="sync")
 
 
 @dataclass(frozen=True)
@@ -240,6 +256,7 @@ class _Worker:
                 time_limit_factor=c.time_limit_factor,
                 distractors=key[2],
                 render_images=self.uses_images or c.record,
+                on_unreachable=c.on_unreachable,
             )
             self.envs[key] = env
             self.robots[id(env)] = SimRobot(env)
@@ -444,6 +461,8 @@ ROLLOUT_SCHEMA = pa.schema(
         ("plans", pa.int64()),
         ("failure", pa.string()),
         ("release_height_m", pa.float64()),  # nullable: no release (metrics.release_height)
+        ("clamps", pa.int64()),  # ticks the safety box changed the command (any reason)
+        ("unreachable_ticks", pa.int64()),  # ticks the env clamped an unreachable command
     ]
 )
 # Wall-clock seconds of each rollout; measured, so never part of a DVC output (see the docstring).
@@ -485,6 +504,8 @@ def rollout_rows(config: EvaluateConfig, results: Sequence[JobResult]) -> pa.Tab
                 "plans": r.result.plans,
                 "failure": o.failure,
                 "release_height_m": o.release_height_m,
+                "clamps": o.clamps,
+                "unreachable_ticks": o.unreachable_ticks,
             }
         )
     return pa.Table.from_pylist(rows, schema=ROLLOUT_SCHEMA)
