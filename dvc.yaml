@@ -176,6 +176,7 @@ stages:
       - data/models/default/ema.safetensors
       - data/models/default/policy.json
       - data/models/default/card.md
+      - data/models/default/validation.png
     metrics:
       - data/models/default/metrics.json:
           cache: true
@@ -217,6 +218,7 @@ stages:
       - data/models/finetuned/ema.safetensors
       - data/models/finetuned/policy.json
       - data/models/finetuned/card.md
+      - data/models/finetuned/validation.png
     metrics:
       - data/models/finetuned/metrics.json:
           cache: true

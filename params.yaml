@@ -124,6 +124,7 @@ loader:                             # the training view (and, later, the trainin
   embodiments: [human, robot]       # [human] / [robot]: human-only / robot-only
   cotrain_alpha: 0.5                # robot share a; null: |D_h| / (|D_h| + |D_r|)
   cotrain_weighting: episode_count  # episode_count (reference) | episode_spread | uniform
+  validation_episodes_per_task: 1   # held out for train.validate_every: the last N of each task (a task keeps >= 1, and its shots)
 
 policy:                             # the multi-task Diffusion Policy (small CPU preset; paper in README)
   encoder: small_cnn                # small_cnn | dinov2_small | dinov2_base (transformers)
@@ -162,6 +163,9 @@ train:                              # AdamW + warmup/cosine, EMA; small CPU pres
   threads: 0                        # torch threads; 0: 1 when deterministic (parallel float sums vary)
   device: cpu                       # cpu | cuda | auto
   deterministic: true
+  validate_every: 50                # open-loop validation on the held-out episodes every K steps + at the end (0: off)
+  validation_samples: 64            # the same seeded subset of held-out samples every time
+  grad_clip_norm: 1.0               # clip the gradient's global L2 norm (null: off); train/grad_norm logs it unclipped
 
 finetune:                           # few-shot: the trained policy + N robot demos a task (paper: lr 1e-4, batch 256, 200 epochs)
   tasks: [bread_pad, mango_bowl]    # the embedded default has robot demos of its robot tasks only (2 each)

@@ -123,12 +123,19 @@ class LoaderConfig:
     exclude_robot_tasks: tuple[str, ...] = added_field(())
     cotrain_alpha: float | None = 0.5  # robot share a; None: |D_h| / (|D_h| + |D_r|) in episodes
     cotrain_weighting: str = "episode_count"  # COTRAIN_WEIGHTINGS
+    # Held-out validation split: the last N selected episodes of each task (episode order) are not
+    # trained on (``ShardDataset(..., split="validation")`` reads them). A task always keeps at least
+    # one training episode, and ``episodes_per_task`` shots come first: a task holds out at most
+    # (its episodes - max(1, episodes_per_task)). 0: nothing held out (checkpoints from before).
+    validation_episodes_per_task: int = added_field(0)
 
     def __post_init__(self) -> None:
         if self.image_history < 1:
             raise ValueError("image_history must be at least 1")
         if self.episodes_per_task < 0:
             raise ValueError("episodes_per_task must be >= 0 (0: all)")
+        if self.validation_episodes_per_task < 0:
+            raise ValueError("validation_episodes_per_task must be >= 0 (0: none held out)")
         if not self.embodiments:
             raise ValueError("embodiments must not be empty")
         if self.cotrain_alpha is not None and not 0.0 <= self.cotrain_alpha <= 1.0:
@@ -208,12 +215,22 @@ class BufferPool:
         BufferPool.__init__(self, state["capacity"])
 
 
+Split = Literal["train", "validation"]
+
+
 class ShardDataset(Dataset):
     """Training samples over a shard directory (see the module docstring for the keys)."""
 
-    def __init__(self, root: Path | str, config: LoaderConfig = LoaderConfig()) -> None:
+    def __init__(
+        self, root: Path | str, config: LoaderConfig = LoaderConfig(), split: Split = "train"
+    ) -> None:
+        """``split``: "train" (the selection less the held-out episodes) or "validation" (the
+        held-out episodes alone; use :func:`validation_split` to get the training normalisers)."""
+        if split not in ("train", "validation"):
+            raise ValueError(f"split must be 'train' or 'validation', not {split!r}")
         self.root = Path(root)
         self.config = config
+        self.split = split
         self.info = read_info(self.root)
         frames = pq.read_table(
             self.root / FRAMES_FILE, columns=["wrist_position", "wrist_quat_xyzw", "hand_joints"]
@@ -256,8 +273,18 @@ class ShardDataset(Dataset):
         keep = [i for i in range(len(ep["episode_index"])) if wanted(i)]
         if not keep:
             raise ConfigError("loader: the task/embodiment selection leaves no episodes")
+        keep, held_out = self._hold_out(keep)
         if cfg.episodes_per_task:
             keep = self._first_per_task(keep, cfg.episodes_per_task)
+        # row numbers in meta/episodes.parquet of the held-out episodes (either split knows them)
+        self.held_out_episodes = np.asarray(held_out, dtype=np.int64)
+        if self.split == "validation":
+            if not held_out:
+                raise ConfigError(
+                    f"loader.validation_episodes_per_task = {cfg.validation_episodes_per_task}: "
+                    "no task of the selection has an episode to hold out"
+                )
+            keep = held_out
         self.selected_episodes = np.asarray(keep, dtype=np.int64)
         start = np.asarray(ep["dataset_from_index"], dtype=np.int64)[keep]
         end = np.asarray(ep["dataset_to_index"], dtype=np.int64)[keep]
@@ -279,13 +306,32 @@ class ShardDataset(Dataset):
         self.sample_weight = repeat(weights).astype(np.float32)
         self._episode_bounds = (start, end, embodiment)
 
-    def _first_per_task(self, keep: list[int], n: int) -> list[int]:
-        """The first ``n`` of ``keep`` (episode order) per task; fewer than ``n`` is an error, since
-        a few-shot run with fewer shots than asked would report the wrong experiment."""
+    def _by_task(self, keep: list[int]) -> dict[str, list[int]]:
+        """``keep`` grouped by task, each group in episode order."""
         ep = self.episodes
         by_task: dict[str, list[int]] = {}
         for i in sorted(keep, key=lambda i: ep["episode_index"][i]):
             by_task.setdefault(ep["task_name"][i], []).append(i)
+        return by_task
+
+    def _hold_out(self, keep: list[int]) -> tuple[list[int], list[int]]:
+        """(training, held-out) rows of ``keep``: the last ``validation_episodes_per_task`` of each
+        task in episode order, never a task's last training episode nor one of its few-shot shots
+        (so a task with one episode, or with just its ``episodes_per_task``, holds none out)."""
+        n = self.config.validation_episodes_per_task
+        if not n:
+            return keep, []
+        train_min = max(1, self.config.episodes_per_task)
+        held: list[int] = []
+        for rows in self._by_task(keep).values():
+            count = min(n, max(0, len(rows) - train_min))
+            held.extend(rows[len(rows) - count :])
+        return sorted(set(keep) - set(held)), sorted(held)
+
+    def _first_per_task(self, keep: list[int], n: int) -> list[int]:
+        """The first ``n`` of ``keep`` (episode order) per task; fewer than ``n`` is an error, since
+        a few-shot run with fewer shots than asked would report the wrong experiment."""
+        by_task = self._by_task(keep)
         short = sorted(f"{task} ({len(rows)})" for task, rows in by_task.items() if len(rows) < n)
         if short:
             raise ConfigError(
@@ -393,6 +439,17 @@ class ShardDataset(Dataset):
         lowdim = {key: torch.from_numpy(value) for key, value in self.get_lowdim(idx).items()}
         image = image_tensor.permute(0, 1, 4, 2, 3)
         return {"image": image, "image_is_pad": torch.from_numpy(img_pad), **lowdim}
+
+
+def validation_split(train: ShardDataset) -> ShardDataset | None:
+    """The held-out episodes of ``train``'s selection as a dataset normalised with ``train``'s
+    normalisers (the model sees validation inputs exactly as it sees training inputs); None when
+    nothing is held out."""
+    if train.config.validation_episodes_per_task == 0 or len(train.held_out_episodes) == 0:
+        return None
+    held_out = ShardDataset(train.root, train.config, split="validation")
+    held_out.use_normalizers(train.proprio_normalizer, train.action_normalizer)
+    return held_out
 
 
 def _worker_init(_: int) -> None:

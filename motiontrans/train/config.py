@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from motiontrans.config import added_field
 from motiontrans.policy.config import PolicyConfig
 
 
@@ -36,6 +37,13 @@ class TrainConfig:
     threads: int = 0
     device: Literal["cpu", "cuda", "auto"] = "cpu"  # auto: cuda when there is one
     deterministic: bool = True  # torch deterministic algorithms (bit-identical resume on CPU)
+    # Open-loop validation on the loader's held-out episodes every K steps and at the end (0: off);
+    # on this many samples of them, the same ones at every step (see motiontrans.train.validate).
+    validate_every: int = added_field(0)
+    validation_samples: int = added_field(64)
+    # Clip the gradient's global L2 norm to this before the optimizer step (None: no clipping); the
+    # norm before clipping is logged as train/grad_norm either way.
+    grad_clip_norm: float | None = added_field(None)
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 1 or self.checkpoint_every < 1:
@@ -46,6 +54,10 @@ class TrainConfig:
             raise ValueError("warmup_steps and threads must be >= 0, num_workers >= 1")
         if not 0 <= self.ema_decay < 1:
             raise ValueError("ema_decay must be in [0, 1)")
+        if self.validate_every < 0 or self.validation_samples < 1:
+            raise ValueError("validate_every must be >= 0 (0: off) and validation_samples at least 1")
+        if self.grad_clip_norm is not None and self.grad_clip_norm <= 0:
+            raise ValueError("grad_clip_norm must be positive (null: no clipping)")
 
     def lr_factor(self, step: int) -> float:
         """Multiplier of the base learning rate at ``step`` (0-based)."""

@@ -6,6 +6,13 @@ Determinism: the model is initialised from ``seed``; the batch of step k and eve
 it (crop, jitter, noise, diffusion step) come from (seed, k) alone. So a run killed at any point
 and rerun continues from its last checkpoint and ends with the same weights as an uninterrupted
 run (CPU, deterministic mode).
+
+Validation (``validate_every`` > 0 and the loader holds episodes out, see
+:mod:`motiontrans.train.validate`): every K steps and at the end, open-loop figures of the EMA
+weights on the held-out episodes go to dvclive as ``val/*`` and into ``validation.png``; the EMA
+weights of the step with the lowest ``val/position_mm`` are what ``ema.safetensors`` holds at the
+end (``model.safetensors`` stays the last step's raw weights), the step in ``policy.json`` under
+``validation.selected_step``. The history and the best-so-far weights are in the resume checkpoint.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ import contextlib
 import hashlib
 import json
 import logging
+import math
 import os
 import shutil
 import time
@@ -31,7 +39,7 @@ from tqdm import tqdm
 
 from motiontrans.config import to_mapping
 from motiontrans.dataset.images import ImageTransform
-from motiontrans.dataset.loader import LoaderConfig, ShardDataset
+from motiontrans.dataset.loader import LoaderConfig, ShardDataset, validation_split
 from motiontrans.dataset.normalize import Affine
 from motiontrans.errors import ConfigError
 from motiontrans.io import atomic_dir, write_json_atomic
@@ -41,11 +49,12 @@ from motiontrans.policy.checkpoint import (
     dataset_fingerprint,
     write_policy_files,
 )
-from motiontrans.policy.model import BatchShare, DiffusionPolicy
+from motiontrans.policy.model import WHOLE_BATCH, BatchShare, DiffusionPolicy
 from motiontrans.policy.policy import build_model, policy_metadata
 from motiontrans.train.card import model_card
 from motiontrans.train.config import TrainConfig
 from motiontrans.train.state import LIVE_DIR, ResumeState, load_state, save_state
+from motiontrans.train.validate import Validator, plot_validation, validation_set
 
 log = logging.getLogger(__name__)
 _STEP_SEED = 1_000_003  # per-step generator: seed * _STEP_SEED + step
@@ -53,6 +62,7 @@ _STEP_SEED = 1_000_003  # per-step generator: seed * _STEP_SEED + step
 # into metrics.json or the dvclive plots: those are DVC outputs and must be the same bytes on every
 # run of the same inputs, which a timing never is. The file is git-ignored and not a DVC output.
 TIMINGS_FILE = "timings.json"
+VALIDATION_PLOT = "validation.png"
 
 
 @dataclass(frozen=True)
@@ -218,8 +228,79 @@ def _ema_state(model: DiffusionPolicy, ema: EMAModel) -> dict[str, torch.Tensor]
     return state
 
 
+@dataclass(frozen=True)
+class StepOutput:
+    loss: torch.Tensor  # this process's loss of the step (detached)
+    grad_norm: torch.Tensor  # the gradient's global L2 norm before clipping
+
+
+def train_step(
+    model: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    ema: EMAModel,
+    batch: Mapping[str, torch.Tensor],
+    generator: torch.Generator,
+    *,
+    jitter: float = 0.0,
+    share: BatchShare = WHOLE_BATCH,
+    clip_norm: float | None = None,
+) -> StepOutput:
+    """One optimisation step: forward (the loss), backward, clip the gradient's global norm to
+    ``clip_norm`` (None: no clipping), optimizer step, EMA step. ``model`` may be the DDP wrapper
+    (its backward averages the ranks' gradients, so every rank clips the same gradient)."""
+    optimizer.zero_grad(set_to_none=True)
+    loss = model(batch, generator, jitter, share)
+    loss.backward()
+    params = [p for p in model.parameters() if p.grad is not None]
+    # The norm is computed either way (read only: an unclipped run's weights are what they were);
+    # the repeated filter narrows the type for mypy.
+    grad_norm = torch.nn.utils.get_total_norm([p.grad for p in params if p.grad is not None])
+    if clip_norm is not None:
+        torch.nn.utils.clip_grads_with_norm_(params, clip_norm, grad_norm)
+    optimizer.step()
+    ema.step(model.parameters())
+    return StepOutput(loss.detach(), grad_norm.detach())
+
+
 def _ema_counters(ema: EMAModel) -> dict[str, Any]:
     return {k: v for k, v in ema.state_dict().items() if k != "shadow_params"}
+
+
+def _validator(
+    config: TrainConfig,
+    held_out: ShardDataset | None,
+    model: DiffusionPolicy,
+    device: torch.device,
+    ranks: Ranks,
+) -> tuple[Validator | None, str]:
+    """The run's validator (the leader's alone: it logs and checkpoints), or None and why not."""
+    if not config.validate_every:
+        return None, "validation off (train.validate_every: 0)"
+    if held_out is None:
+        return None, (
+            "validation off: no held-out episodes (loader.validation_episodes_per_task is 0, or no "
+            "task has an episode beyond its training ones)"
+        )
+    if not ranks.leader:
+        return None, ""
+    return Validator.create(
+        validation_set(held_out, config.validation_samples), model, device, config.batch_size
+    ), ""
+
+
+def _validation_extra(validator: Validator | None) -> dict[str, Any]:
+    return {} if validator is None else {"validation": validator.history}
+
+
+def _finite(value: Any) -> Any:
+    """NaN figures (e.g. a ratio over a zero error) as null: policy.json allows no NaN."""
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    return value
 
 
 def _trim_live(live_dir: Path, start: int) -> None:
@@ -318,6 +399,8 @@ def _train(
     dataset = ShardDataset(dataset_dir, loader)
     if warm_start is not None:
         dataset.use_normalizers(*warm_start.normalizers)
+    # after the normalisers are final: the held-out samples are normalised with them
+    held_out = validation_split(dataset) if config.validate_every else None
     fingerprint = dataset_fingerprint(dataset_dir)
     key = run_key(config, loader, image_transform, fingerprint, warm_start)
 
@@ -334,6 +417,7 @@ def _train(
         model.parameters(), decay=config.ema_decay, use_ema_warmup=True, power=config.ema_power, foreach=True
     )
 
+    validator, validation_note = _validator(config, held_out, model, device, ranks)
     resumed = load_state(state_dir, key)
     start, losses = 0, []
     if resumed is not None:
@@ -343,6 +427,8 @@ def _train(
             {**resumed.ema_counters, "shadow_params": [resumed.ema[n] for n, _ in model.named_parameters()]}
         )
         start, losses = resumed.step, list(resumed.extra["losses"])
+        if validator is not None:
+            validator.restore(resumed.extra.get("validation", []), resumed.best)
         log.info("resuming from step %d (%s)", start, state_dir)
         if ranks.leader:
             _trim_live(state_dir / LIVE_DIR, start)
@@ -400,13 +486,18 @@ def _train(
             for group in optimizer.param_groups:
                 group["lr"] = group["base_lr"] * factor
             generator = torch.Generator().manual_seed(config.seed * _STEP_SEED + step)
-            loss = step_model(batch, generator, config.color_jitter, share)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-            ema.step(model.parameters())
+            out = train_step(
+                step_model,
+                optimizer,
+                ema,
+                batch,
+                generator,
+                jitter=config.color_jitter,
+                share=share,
+                clip_norm=config.grad_clip_norm,
+            )
             t2 = time.perf_counter()
-            value = _global_mean(loss.detach(), ranks)
+            value = _global_mean(out.loss, ranks)
             losses.append(value)
             if step > start:  # the first step of a process pays for warm-up
                 wait_total, step_total = wait_total + (t1 - t0), step_total + (t2 - t0)
@@ -415,9 +506,17 @@ def _train(
                 live.step = step
                 live.log_metric("train/loss", value)
                 live.log_metric("train/lr", config.lr * factor)
+                live.log_metric("train/grad_norm", float(out.grad_norm))
             bar.update(1)
             bar.set_postfix(loss=f"{value:.4f}")
             done = step + 1
+            if validator is not None and (done % config.validate_every == 0 or done == config.steps):
+                # before the checkpoint of the same step, which must hold this validation
+                row = validator.run(step, _ema_state(model, ema))
+                if live is not None:
+                    for name, figure in row.items():
+                        if name != "step":
+                            live.log_metric(f"val/{name}", figure)
             if (done % config.checkpoint_every == 0 or done == config.steps) and ranks.leader:
                 save_state(
                     state_dir,
@@ -428,7 +527,8 @@ def _train(
                         ema=_ema_state(model, ema),
                         ema_counters=_ema_counters(ema),
                         optimizer=optimizer.state_dict(),
-                        extra={"losses": losses},
+                        extra={"losses": losses, **_validation_extra(validator)},
+                        best=None if validator is None else validator.best_state,
                     ),
                 )
     bar.close()
@@ -443,7 +543,11 @@ def _train(
     samples_per_s = timed_samples / step_total if step_total else 0.0
     wait_share = wait_total / step_total if step_total else 0.0
     if live is not None:
-        live.summary = {"train": {"final_loss": final_loss, "steps": config.steps, "device": device.type}}
+        validation = None if validator is None else _finite(validator.summary(config.validate_every))
+        live.summary = {
+            "train": {"final_loss": final_loss, "steps": config.steps, "device": device.type},
+            **({} if validation is None else {"val": {**validation["final"], "best": validation["best"]}}),
+        }
         live.end()
         meta["training"] = {
             "steps": config.steps,
@@ -451,13 +555,14 @@ def _train(
             "final_loss": final_loss,
             "train": to_mapping(config),
         }
+        meta["validation"] = validation if validation is not None else {"off": validation_note}
         timings = {
             "samples_per_s": samples_per_s,
             "data_wait_share": wait_share,
             "timed_steps": timed_samples // config.batch_size,  # this process's steps after its first
             "device": device.type,
         }
-        _write_policy(out_dir, state_dir, model, ema, meta, dataset, losses, timings)
+        _write_policy(out_dir, state_dir, model, ema, meta, dataset, losses, timings, validator)
     _barrier(ranks)
     return TrainResult(config.steps, start, final_loss, samples_per_s, wait_share, out_dir)
 
@@ -471,11 +576,23 @@ def _write_policy(
     dataset: ShardDataset,
     losses: list[float],
     timings: dict[str, Any],
+    validator: Validator | None,
 ) -> None:
-    """The policy folder, atomically; then the resume state goes."""
+    """The policy folder, atomically; then the resume state goes. With validation the EMA weights
+    written are the best validated ones."""
+    best = None if validator is None else validator.best_state
     with atomic_dir(out_dir) as tmp:
         write_json_atomic(tmp / TIMINGS_FILE, timings)
-        write_policy_files(tmp, model.state_dict(), _ema_state(model, ema), meta)
+        write_policy_files(
+            tmp, model.state_dict(), best if best is not None else _ema_state(model, ema), meta
+        )
+        selected = meta["validation"].get("selected_step")
+        plot_validation(
+            [] if validator is None else validator.history,
+            selected,
+            tmp / VALIDATION_PLOT,
+            note=meta["validation"].get("off", ""),
+        )
         (tmp / "card.md").write_text(model_card(out_dir.name, meta, dataset, losses))
         live_dir = state_dir / LIVE_DIR
         shutil.copyfile(live_dir / METRICS_FILE, tmp / METRICS_FILE)

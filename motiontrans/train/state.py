@@ -7,11 +7,13 @@
         model.safetensors        the weights
         ema.safetensors          the EMA weights (by parameter name)
         optimizer.safetensors    AdamW's per-parameter tensors ("<index>.<name>")
+        best.safetensors         the best-so-far EMA weights by validation (only with validation)
     <state_dir>/live/            dvclive's files while training
 
 The run key hashes the train/loader params, the image transform and the dataset fingerprint: a
 state of another run is not resumed (it is replaced). Batch order and every random draw are
-functions of (seed, step), so no generator state needs saving.
+functions of (seed, step), so no generator state needs saving. The validation history lives in
+``extra`` beside the loss history, so a resumed run selects the same best step.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ STATE_FILE = "state.json"
 MODEL_FILE = "model.safetensors"
 EMA_FILE = "ema.safetensors"
 OPTIMIZER_FILE = "optimizer.safetensors"
+BEST_FILE = "best.safetensors"
 
 
 @dataclass
@@ -43,7 +46,8 @@ class ResumeState:
     ema: dict[str, torch.Tensor]
     ema_counters: dict[str, Any]
     optimizer: dict[str, Any]  # torch optimizer state dict
-    extra: dict[str, Any]  # the loop's own bookkeeping (loss history)
+    extra: dict[str, Any]  # the loop's own bookkeeping (loss and validation history)
+    best: dict[str, torch.Tensor] | None = None  # the best EMA weights so far (validation on)
 
 
 def save_state(state_dir: Path, run_key: str, state: ResumeState) -> None:
@@ -63,6 +67,8 @@ def save_state(state_dir: Path, run_key: str, state: ResumeState) -> None:
         save_tensors(tmp / MODEL_FILE, state.model)
         save_tensors(tmp / EMA_FILE, state.ema)
         save_tensors(tmp / OPTIMIZER_FILE, tensors)
+        if state.best is not None:
+            save_tensors(tmp / BEST_FILE, state.best)
         (tmp / STATE_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
 
@@ -91,6 +97,7 @@ def load_state(state_dir: Path, run_key: str) -> ResumeState | None:
         ema_counters=meta["ema"],
         optimizer={"state": optimizer_state, "param_groups": meta["param_groups"]},
         extra=meta["extra"],
+        best=load_tensors(folder / BEST_FILE) if (folder / BEST_FILE).is_file() else None,
     )
 
 

@@ -75,9 +75,10 @@ def test_resume_ends_with_the_same_weights(colour_shards: Path, tmp_path: Path) 
     metrics = json.loads((tmp_path / "split" / METRICS_FILE).read_text())
     assert metrics["train"]["steps"] == QUICK.steps and "speed" not in metrics
     # the DVC outputs hold no wall-clock figure: the same bytes whether the run was split or not
-    for name in (METRICS_FILE, "plots/metrics/train/loss.tsv", "plots/metrics/train/lr.tsv"):
+    for name in (METRICS_FILE, *(f"plots/metrics/train/{m}.tsv" for m in ("loss", "lr", "grad_norm"))):
         assert (tmp_path / "whole" / name).read_bytes() == (tmp_path / "split" / name).read_bytes(), name
-    assert sorted(p.name for p in (tmp_path / "split" / "plots").rglob("*.tsv")) == ["loss.tsv", "lr.tsv"]
+    tsvs = sorted(p.name for p in (tmp_path / "split" / "plots").rglob("*.tsv"))
+    assert tsvs == ["grad_norm.tsv", "loss.tsv", "lr.tsv"]  # validation off: no val/ figures
     timings = json.loads((tmp_path / "split" / TIMINGS_FILE).read_text())
     assert timings["samples_per_s"] > 0 and 0.0 <= timings["data_wait_share"] <= 1.0
     assert timings["timed_steps"] == QUICK.steps - 2 - 1  # resumed at step 2, the first step not timed
