@@ -145,6 +145,8 @@ policy:                             # the multi-task Diffusion Policy (small CPU
   inference_steps: 16               # DDIM steps in act()
   beta_schedule: squaredcos_cap_v2
   clip_sample: true
+  prediction: epsilon               # what the U-Net predicts: epsilon (the noise, Diffusion Policy) | sample (the clean chunk)
+  keypoints: 32                     # keypoint_cnn: spatial-softmax keypoints (x, y each)
 
 train:                              # AdamW + warmup/cosine, EMA; small CPU preset (paper: batch 1024, 300 epochs)
   steps: 200

@@ -103,7 +103,7 @@ def model_card(name: str, meta: dict[str, Any], dataset: ShardDataset, losses: S
         "## Training",
         *_finetune_lines(meta),
         f"- steps: {training['steps']}, batch {train['batch_size']}, lr {train['lr']} "
-        f"(encoder x{train['encoder_lr_scale']}), seed {training['seed']}",
+        f"(encoder x{train['encoder_lr_scale'] if meta.get('pretrained') else 1.0}), seed {training['seed']}",
         f"- loss: first quarter {np.mean(losses[:quarter]):.4f}, "
         f"last quarter {np.mean(losses[-quarter:]):.4f}, final (last 10%) {training['final_loss']:.4f}",
         "",

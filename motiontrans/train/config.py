@@ -21,7 +21,7 @@ class TrainConfig:
     steps: int = 200
     batch_size: int = 16
     lr: float = 5e-4
-    encoder_lr_scale: float = 0.1  # the encoder learns at lr x 0.1 (paper)
+    encoder_lr_scale: float = 0.1  # a pretrained encoder learns at lr x 0.1 (paper); a random init at lr
     weight_decay: float = 1e-6
     warmup_steps: int = 20
     min_lr_ratio: float = 0.0

@@ -1,4 +1,4 @@
-"""The training loop: weighted cotraining loss, AdamW (encoder at lr x ``encoder_lr_scale``),
+"""The training loop: weighted cotraining loss, AdamW (a pretrained encoder at lr x ``encoder_lr_scale``),
 warmup + cosine, EMA (diffusers' EMAModel), dvclive metrics, a progress bar, and an atomic resume
 checkpoint every ``checkpoint_every`` steps.
 
@@ -209,14 +209,19 @@ def _global_mean(value: torch.Tensor, ranks: Ranks) -> float:
     return float(total) / ranks.world
 
 
-def _optimizer(model: DiffusionPolicy, config: TrainConfig) -> torch.optim.AdamW:
+def encoder_lr(config: TrainConfig, pretrained: bool) -> float:
+    """The encoder's base learning rate: ``lr x encoder_lr_scale`` for pretrained weights (the
+    paper's DINOv2 is tuned gently), the full ``lr`` for a randomly initialised encoder, which has
+    everything to learn (measured: a random-init CNN at lr x 0.1 stayed blind, images shuffled
+    across a batch changed its chunks by 3%)."""
+    return config.lr * (config.encoder_lr_scale if pretrained else 1.0)
+
+
+def _optimizer(model: DiffusionPolicy, config: TrainConfig, pretrained: bool) -> torch.optim.AdamW:
+    encoder = encoder_lr(config, pretrained)
     groups = [
         {"params": model.head_parameters(), "lr": config.lr, "base_lr": config.lr},
-        {
-            "params": model.encoder_parameters(),
-            "lr": config.lr * config.encoder_lr_scale,
-            "base_lr": config.lr * config.encoder_lr_scale,
-        },
+        {"params": model.encoder_parameters(), "lr": encoder, "base_lr": encoder},
     ]
     return torch.optim.AdamW(groups, lr=config.lr, weight_decay=config.weight_decay, foreach=True)
 
@@ -412,7 +417,7 @@ def _train(
     meta = policy_metadata(dataset, config.policy, image_transform, pretrained=pretrained)
     if warm_start is not None:
         meta["finetune"] = dict(warm_start.metadata)
-    optimizer = _optimizer(model, config)
+    optimizer = _optimizer(model, config, pretrained)
     ema = EMAModel(
         model.parameters(), decay=config.ema_decay, use_ema_warmup=True, power=config.ema_power, foreach=True
     )
