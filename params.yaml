@@ -29,6 +29,7 @@ synth:                              # the embedded default: simulated sessions (
   hand_length_m: 0.1815             # their hand length: N(mean, sd) clipped to +-2 sd, per (seed, operator);
   hand_length_sd_m: 0.0121          # adult anthropometry (motiontrans/human/hand.py cites the source)
   robot_demos: {}                   # {human task: n}: robot demos of human tasks (few-shot finetuning data)
+  robot_episodes: null              # sessions per robot task (null: episodes); the learn preset's policy needs ~40 a task
 
 calibrate:                          # VR headset -> camera (ChArUco + anchor block)
   min_frames: 3                     # board must be found in at least this many frames
@@ -115,7 +116,7 @@ loader:                             # the training view (and, later, the trainin
   image_history: 1
   pose: relative                    # relative (paper) | absolute (ablation "w/ Abs Pose")
   normalizer: minmax                # minmax (reference code) | zscore (paper text) | identity
-  normalize_rot6d: false
+  normalize_rot6d: true             # rot6d min-max normalised too: the sampler's [-1, 1] clip then bounds orientation to the data's
   stats_scope: unified              # unified (paper) | per_embodiment (ablation "w/ ED-Norm")
   stats_source: shards              # shards | selection (recompute over the chosen episodes)
   tasks: []                         # train on these tasks only (empty: all)
@@ -127,17 +128,17 @@ loader:                             # the training view (and, later, the trainin
   validation_episodes_per_task: 1   # held out for train.validate_every: the last N of each task (a task keeps >= 1, and its shots)
 
 policy:                             # the multi-task Diffusion Policy (small CPU preset; paper in README)
-  encoder: small_cnn                # small_cnn | dinov2_small | dinov2_base (transformers)
+  encoder: keypoint_cnn             # keypoint_cnn (spatial-softmax keypoints) | small_cnn (global pool) | dinov2_small | dinov2_base
   pretrained_dir: null              # local DINOv2 weights folder (never downloaded); null: random init
   image_size: 64                    # encoder input, resized from the 224x224 shard images (paper: 224)
   crop_ratio: 0.95                  # random crop at train time, centre crop at inference
   image_features: 64
-  cnn_channels: [16, 32, 64]
+  cnn_channels: [32, 64, 64]        # stride-2 stages, the last at stride 1 for keypoint_cnn (64 -> 16x16 map)
   task_embedding_dim: 16
   proprio_hidden: 128
   proprio_layers: 4                 # 4-layer proprio MLP over T_P
   proprio_features: 64
-  down_dims: [64, 128]              # U-Net widths (paper: [256, 512, 1024]); CPU: 2 wide levels learn faster than 3 narrow
+  down_dims: [128, 256]             # U-Net widths (paper: [256, 512, 1024]); CPU: 2 wide levels learn faster than 3 narrow
   kernel_size: 5
   n_groups: 8
   step_embedding_dim: 32
@@ -145,14 +146,14 @@ policy:                             # the multi-task Diffusion Policy (small CPU
   inference_steps: 16               # DDIM steps in act()
   beta_schedule: squaredcos_cap_v2
   clip_sample: true
-  prediction: epsilon               # what the U-Net predicts: epsilon (the noise, Diffusion Policy) | sample (the clean chunk)
+  prediction: sample                # what the U-Net predicts: sample (the clean chunk) | epsilon (the noise, Diffusion Policy)
   keypoints: 32                     # keypoint_cnn: spatial-softmax keypoints (x, y each)
 
 train:                              # AdamW + warmup/cosine, EMA; small CPU preset (paper: batch 1024, 300 epochs)
   steps: 200
   batch_size: 16
   lr: 0.0005
-  encoder_lr_scale: 0.1             # encoder at lr x 0.1 (paper)
+  encoder_lr_scale: 0.1             # a pretrained encoder at lr x 0.1 (paper); a random init learns at lr
   weight_decay: 1.0e-06
   warmup_steps: 20
   min_lr_ratio: 0.0

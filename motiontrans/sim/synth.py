@@ -83,6 +83,15 @@ class SynthConfig:
     # Robot demos of human tasks, {task: episodes}: the few-shot finetuning data (paper: 5 or 20 a
     # task). Zero-shot training leaves them out (loader.exclude_robot_tasks).
     robot_demos: Mapping[str, int] = added_field(default_factory=lambda: MappingProxyType({}))
+    # Sessions per robot task (None: ``episodes``). Robot demos are cheap in simulation and a policy
+    # needs tens of them a task to learn a task; human tasks keep ``episodes``.
+    robot_episodes: int | None = added_field(None)
+
+    def episodes_of(self, task: str) -> int:
+        """Sessions of one task: ``robot_episodes`` for a robot task when set, else ``episodes``."""
+        if self.robot_episodes is not None and TASKS.get(task).embodiment == "robot":
+            return self.robot_episodes
+        return self.episodes
 
     def __post_init__(self) -> None:
         unknown = [t for t in self.tasks if t not in TASKS]
@@ -106,6 +115,7 @@ class SynthConfig:
             )
         checks = [
             (self.episodes >= 0, "episodes must be >= 0"),
+            (self.robot_episodes is None or self.robot_episodes >= 0, "robot_episodes must be >= 0"),
             (self.width >= 16 and self.height >= 16, "width and height must be >= 16 px"),
             (self.anchor_noise_mm >= 0, "anchor_noise_mm must be >= 0"),
             (self.takes_per_mount >= 1, "takes_per_mount must be >= 1"),
@@ -183,7 +193,7 @@ def plan_sessions(config: SynthConfig) -> int:
     """Number of sessions (takes + calibrations) the config writes."""
     total = 0
     for name in config.tasks:
-        total += config.episodes
+        total += config.episodes_of(name)
         if TASKS.get(name).embodiment == "human" and config.episodes:
             total += math.ceil(config.episodes / config.takes_per_mount)
         total += config.robot_demos.get(name, 0)
@@ -268,7 +278,7 @@ def synth(
             task = TASKS.get(name)
             base_ns = DEFAULT_START_NS + t_index * TASK_SLOT_S * SECONDS_NS
             mount = None
-            for index in range(config.episodes):
+            for index in range(config.episodes_of(name)):
                 session_id, calib_id = session_ids(task, index, config.takes_per_mount)
                 rng = episode_rng(config.seed, name, index)
                 abandon = _abandon(config, name, index)

@@ -219,3 +219,13 @@ def test_robot_demos_of_a_human_task_leave_its_human_takes_unchanged(tmp_path) -
     assert "robot_demos" not in json.loads((tmp_path / "plain" / MANIFEST_NAME).read_text())["config"]
     with pytest.raises(ConfigError, match="robot_demos: press_mouse not among the human tasks"):
         SynthConfig(tasks=("press_mouse",), robot_demos={"press_mouse": 1})
+
+
+def test_robot_episodes_sets_the_robot_tasks_count_only() -> None:
+    config = SynthConfig(tasks=("press_stapler", "bread_pad", "push_cube"), episodes=3, robot_episodes=7)
+    assert [config.episodes_of(t) for t in config.tasks] == [3, 7, 7]
+    # 3 takes + 1 calibration session (takes_per_mount 5) + 2 robot tasks x 7
+    assert plan_sessions(config) == 3 + 1 + 14
+    assert SynthConfig(tasks=("bread_pad",), episodes=3).episodes_of("bread_pad") == 3
+    with pytest.raises(ConfigError, match="robot_episodes"):
+        SynthConfig(tasks=("bread_pad",), robot_episodes=-1)
