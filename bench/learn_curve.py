@@ -93,6 +93,32 @@ def plot(curve: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def read_evaluation(entry: dict, out: Path) -> None:
+    """The SR and Score per task of a finished evaluation folder into a curve entry."""
+    metrics_file = out / "metrics.json"
+    if not metrics_file.exists():
+        entry["error"] = f"evaluation failed or unfinished, see {out.with_suffix('.log')}"
+        return
+    metrics = json.loads(metrics_file.read_text())
+    entry.pop("error", None)
+    entry["tasks"] = {t: v["sr"] for t, v in metrics["tasks"].items()}
+    entry["scores"] = {t: v["score"] for t, v in metrics["tasks"].items()}
+    entry["robot_sr"] = metrics["mean"]["robot_sr"]
+    entry["robot_score"] = metrics["mean"]["robot_score"]
+
+
+def replot(out: Path, title: str) -> None:
+    """curve.json with every finished evaluation read in (a run stopped early), and its plot."""
+    curve = json.loads((out / "curve.json").read_text())
+    for entry in curve:
+        read_evaluation(entry, out / "eval" / f"step-{entry['step']:06d}")
+    curve = [e for e in curve if "robot_sr" in e]
+    write_json_atomic(out / "curve.json", curve)
+    plot(curve, out / "curve.png", title)
+    for entry in curve:
+        print(json.dumps(entry), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params", type=Path, default=Path("params.yaml"))
@@ -100,7 +126,13 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--every", type=int, required=True, help="snapshot every this many steps")
     parser.add_argument("--title", default="")
+    parser.add_argument(
+        "--replot", action="store_true", help="only collect the finished evaluations into curve.json/png"
+    )
     args = parser.parse_args()
+    if args.replot:
+        replot(args.out, args.title or args.out.name)
+        return
 
     config = load_params(args.params, "train", TrainConfig, shared=("policy",))
     loader = load_params(args.params, "loader", LoaderConfig, shared=("chunking",))
@@ -121,15 +153,7 @@ def main() -> None:
             if proc.poll() is None:
                 continue
             running.remove((entry, proc, out))
-            metrics_file = out / "metrics.json"
-            if metrics_file.exists():
-                metrics = json.loads(metrics_file.read_text())
-                entry["tasks"] = {t: v["sr"] for t, v in metrics["tasks"].items()}
-                entry["scores"] = {t: v["score"] for t, v in metrics["tasks"].items()}
-                entry["robot_sr"] = metrics["mean"]["robot_sr"]
-                entry["robot_score"] = metrics["mean"]["robot_score"]
-            else:
-                entry["error"] = f"evaluation failed, see {out.with_suffix('.log')}"
+            read_evaluation(entry, out)
             write_json_atomic(curve_file, curve)
             plot(curve, args.out / "curve.png", args.title or args.out.name)
             print(json.dumps(entry), flush=True)

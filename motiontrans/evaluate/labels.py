@@ -18,7 +18,6 @@ Nothing is read from ``.truth.json``.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +33,6 @@ from motiontrans.errors import ConfigError, SessionError
 from motiontrans.geometry import FloatArray
 from motiontrans.policy.transforms import PolicyTransform
 from motiontrans.sim.recorders import arrangement_from_meta
-from motiontrans.sim.robot_demo import ROBOT_HZ
 from motiontrans.sim.tasks import Arrangement
 from motiontrans.sim.world import Placement, robot_base_matrix
 
@@ -194,15 +192,10 @@ class LabelDataset:
 
 
 def labels_options(data: LabelData, time_limit_factor: float) -> dict[str, Any]:
-    """``MotionTransEnv.reset`` options that set the episode's scene up: its arrangement and
-    clutter, its camera, the start at its first frame, ``time_limit_factor`` x its duration."""
-    return {
-        "arrangement": data.arrangement,
-        "distractors": data.distractors,
-        "T_world_camera": data.T_world_camera,
-        "start": (data.T_world_camera @ data.T_camera_wrist[0], data.hand[0]),
-        "max_steps": max(1, math.ceil(time_limit_factor * data.duration_s * ROBOT_HZ)),
-    }
+    """``MotionTransEnv.reset`` options that set the episode's scene up (as replay does)."""
+    from motiontrans.evaluate.replay import replay_options
+
+    return replay_options(data, time_limit_factor)
 
 
 def label_states(data: LabelData, T_now: FloatArray, t: float, embodiment: int = _ROBOT) -> FloatArray:

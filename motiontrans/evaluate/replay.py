@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -153,8 +153,32 @@ def trim_to_reachable_start(
     return data, 0
 
 
-def replay_options(data: ReplayData, time_limit_factor: float) -> dict[str, Any]:
-    """``MotionTransEnv.reset`` options that set the scene up for a replay."""
+class RecordedEpisode(Protocol):
+    """What a replayed episode (human: :class:`ReplayData`, robot: the labels oracle's) gives the
+    scene: its prepared wrist poses and hand joints, camera, arrangement and clutter."""
+
+    @property
+    def T_camera_wrist(self) -> FloatArray: ...  # noqa: N802 - the project's T_a_b naming
+
+    @property
+    def hand(self) -> FloatArray: ...
+
+    @property
+    def T_world_camera(self) -> FloatArray: ...  # noqa: N802
+
+    @property
+    def arrangement(self) -> Arrangement: ...
+
+    @property
+    def distractors(self) -> dict[str, Placement]: ...
+
+    @property
+    def duration_s(self) -> float: ...
+
+
+def replay_options(data: RecordedEpisode, time_limit_factor: float) -> dict[str, Any]:
+    """``MotionTransEnv.reset`` options that set the episode's scene up: its arrangement and
+    clutter, its camera, the start at its first frame, ``time_limit_factor`` x its duration."""
     return {
         "arrangement": data.arrangement,
         "distractors": data.distractors,

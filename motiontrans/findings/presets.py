@@ -34,6 +34,18 @@ _RECIPE: tuple[Override, ...] = (
     ("train.encoder_lr_scale", 1.0),
 )
 
+# Both presets' evaluation: the robot tasks, 10 held-out arrangements in the training scene, no
+# clutter, at the recorded resolution, no rollout recordings.
+_EVALUATION: tuple[Override, ...] = (
+    ("evaluate.tasks", list(ROBOT_TASKS)),
+    ("evaluate.arrangements", 10),
+    ("evaluate.scene", "green_table"),
+    ("evaluate.distractors", False),
+    ("evaluate.width", 320),
+    ("evaluate.height", 180),
+    ("evaluate.record", False),
+)
+
 LEARN = Preset(
     name="learn",
     data=(
@@ -51,13 +63,7 @@ LEARN = Preset(
         ("train.warmup_steps", 500),
         ("train.checkpoint_every", 1000),
         ("train.validate_every", 1000),
-        ("evaluate.tasks", list(ROBOT_TASKS)),
-        ("evaluate.arrangements", 10),
-        ("evaluate.scene", "green_table"),
-        ("evaluate.distractors", False),
-        ("evaluate.width", 320),
-        ("evaluate.height", 180),
-        ("evaluate.record", False),
+        *_EVALUATION,
     ),
     description=(
         "the six robot tasks x 40 scripted demos in one scene (green_table, no clutter) at 320x180; "
@@ -84,13 +90,7 @@ GPU = Preset(
         ("train.encoder_lr_scale", 0.1),  # a pretrained encoder learns slowly (paper); 1.0 from scratch
         ("train.warmup_steps", 500),
         ("train.checkpoint_every", 1000),
-        ("evaluate.tasks", list(ROBOT_TASKS)),
-        ("evaluate.arrangements", 10),
-        ("evaluate.scene", "green_table"),
-        ("evaluate.distractors", False),
-        ("evaluate.width", 320),
-        ("evaluate.height", 180),
-        ("evaluate.record", False),
+        *_EVALUATION,
     ),
     description=(
         "the learn preset's data, DINOv2-S at 224x224 and the paper's U-Net, batch 256 on one GPU "
