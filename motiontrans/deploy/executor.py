@@ -26,7 +26,8 @@ checkpoint's chunking, 1: the next pose).
   command; it never extrapolates.
 - **Anchor** (``anchor``, registry :data:`ANCHORS`): what the policy is told the robot's pose is,
   in its proprio history and so in the pose its chunk-relative actions start from: ``measured``
-  (the paper's robot: the joints' reading) or ``commanded`` (the last command sent). They differ
+  (the paper's robot: the joints' reading) or ``commanded`` (the last command sent, as the robot
+  accepted it: ``RobotFrame.commanded_wrist_pose`` where the robot reports it). They differ
   in contact: position servos stop at a surface the command goes into and fingers stop at a
   grasped object, so relative steps from the measured pose lose the commanded penetration
   (pressing, pushing) and closure.
@@ -53,10 +54,13 @@ def _measured(frame: RobotFrame, last: RobotCommand | None) -> RobotFrame:
 
 
 def _commanded(frame: RobotFrame, last: RobotCommand | None) -> RobotFrame:
-    # Before the first command the robot is where it was measured.
+    # Before the first command the robot is where it was measured. After it, the set-point as the
+    # robot accepted it when it reports one (a command it clamped to its reach: anchoring on the
+    # unreachable command would build every next chunk further out), else the command sent.
     if last is None:
         return frame
-    return dataclasses.replace(frame, wrist_pose=last.wrist_pose, hand_joints=last.hand_joints)
+    pose = last.wrist_pose if frame.commanded_wrist_pose is None else frame.commanded_wrist_pose
+    return dataclasses.replace(frame, wrist_pose=pose, hand_joints=last.hand_joints)
 
 
 # (frame observed, last command sent or None) -> the frame the policy's proprio reads.

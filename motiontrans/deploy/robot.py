@@ -27,7 +27,11 @@ class RobotFrame:
     """One sample of the robot: ``image`` (RGB uint8 (H, W, 3), or None when not asked for),
     ``wrist_pose`` (4, 4) hand base in the camera frame, ``hand_joints`` (6,) model radians,
     ``T_base_camera`` (4, 4) the camera in the robot base, ``t`` the robot clock (s); the arm's
-    measured joints ``arm_q`` / ``arm_dq`` (7,) where the robot reports them (recordings need them)."""
+    measured joints ``arm_q`` / ``arm_dq`` (7,) where the robot reports them (recordings need them).
+    ``commanded_wrist_pose`` (4, 4): the set-point the arm is servoing to, as the robot accepted it
+    (its own reach limits applied; a Franka reports it as ``O_T_EE_c``), where the robot reports it:
+    the ``commanded`` anchor reads it, so an out-of-reach command that the robot clamped is not
+    built upon (None: the last command sent stands for it)."""
 
     t: float
     image: NDArray[np.uint8] | None
@@ -36,6 +40,7 @@ class RobotFrame:
     T_base_camera: FloatArray
     arm_q: FloatArray | None = None
     arm_dq: FloatArray | None = None
+    commanded_wrist_pose: FloatArray | None = None
 
 
 @dataclass(frozen=True)

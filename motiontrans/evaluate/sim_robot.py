@@ -99,6 +99,7 @@ class SimRobot:
             T_base_camera=self.T_base_camera,
             arm_q=np.asarray(tick.q, dtype=np.float64),
             arm_dq=np.asarray(tick.dq, dtype=np.float64),
+            commanded_wrist_pose=env.commanded_wrist_pose(),
         )
 
     def command(self, command: RobotCommand) -> None:

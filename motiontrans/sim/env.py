@@ -175,6 +175,9 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._last_image: np.ndarray | None = None
         self._done = False
         self.unreachable_ticks = 0  # this episode's ticks whose command was out of reach (clamped)
+        # The world hand-base pose the arm was last sent to (the command, or its clamp; None
+        # before the first step): what a real arm reports as its commanded pose.
+        self.T_world_sent: FloatArray | None = None
         self._reach_s = 0.0  # the clamp's own IK (in seconds["ik"])
         # True: the next observations repeat the last rendered frame instead of rendering (a
         # policy that looks only when it plans; rendering is most of a step's cost).
@@ -248,6 +251,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._success_run = 0
         self._done = False
         self.unreachable_ticks = 0
+        self.T_world_sent = None
         self._reach_s = 0.0
         self._last_image = None
         self._record(tick)
@@ -264,6 +268,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         handling = ON_UNREACHABLE.get(self.config.on_unreachable)
         sent, clamped = handling.target(self, T_world_handbase)
         self.unreachable_ticks += clamped
+        self.T_world_sent = sent
         tick = self.controller.step(sent, state[HAND_SLICE])
         self._steps += 1
         self.ticks.append(tick)
@@ -387,6 +392,14 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def wrist_pose(self) -> FloatArray:
         """The measured hand base in the camera frame (4, 4)."""
         return self._wrist_pose()
+
+    def commanded_wrist_pose(self) -> FloatArray | None:
+        """The hand-base pose the arm was last sent to (after the clamp), camera frame; None
+        before the first step."""
+        if self.T_world_sent is None:
+            return None
+        assert self.episode is not None
+        return self.episode.T_camera_world @ self.T_world_sent
 
     def _wrist_pose(self) -> FloatArray:
         assert self.episode is not None

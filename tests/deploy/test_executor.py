@@ -3,6 +3,8 @@ temporal ensembling, latency compensation and the watchdog."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -142,3 +144,21 @@ def test_config_checks() -> None:
         ExecutorConfig(control_hz=25.0, policy_hz=10.0)
     with pytest.raises(ValueError, match="at least 1"):
         ExecutorConfig(execute_steps=0)
+
+
+def test_the_commanded_anchor_reads_the_set_point_the_robot_accepted() -> None:
+    from motiontrans.deploy.executor import ANCHORS
+    from motiontrans.deploy.robot import RobotCommand, RobotFrame
+
+    measured, sent, accepted = (np.eye(4) for _ in range(3))
+    measured[0, 3], sent[0, 3], accepted[0, 3] = 0.1, 2.0, 0.12
+    hand = np.full(6, 0.3)
+    last = RobotCommand(sent, hand)
+    frame = RobotFrame(0.0, None, measured, np.zeros(6), np.eye(4))
+    anchor = ANCHORS.get("commanded")
+    assert anchor(frame, None) is frame  # before any command: measured
+    assert anchor(frame, last).wrist_pose[0, 3] == 2.0  # no report: the command sent
+    reported = dataclasses.replace(frame, commanded_wrist_pose=accepted)
+    got = anchor(reported, last)
+    assert got.wrist_pose[0, 3] == 0.12 and np.array_equal(got.hand_joints, hand)
+    assert ANCHORS.get("measured")(reported, last).wrist_pose[0, 3] == 0.1

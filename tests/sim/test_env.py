@@ -78,11 +78,18 @@ def test_an_unreachable_command_is_clamped_and_the_rollout_goes_on(env) -> None:
         assert info["ik_error_m"] <= env.config.unreachable_m
         distances.append(float(np.linalg.norm(env.wrist_state()[:3] - far[:3])))
     assert distances[0] < 2.5 and distances[2] <= distances[0]  # towards the command, never back
+    # the commanded pose the robot reports is the clamped set-point, within reach, not the command
+    commanded = env.commanded_wrist_pose()
+    assert commanded is not None
+    assert np.linalg.norm(commanded[:3, 3] - far[:3]) > 1.0
+    assert env.T_world_sent is not None
+    assert env.rig.ik(env.T_world_sent, env.controller.q_cmd)[1] <= env.config.unreachable_m
+    assert np.allclose(env.episode.T_world_camera @ commanded, env.T_world_sent)
     _, _, terminated, truncated, info = env.step(env.wrist_state())  # reachable: sent as it is
     assert not info["clamped"] and truncated and not terminated
     assert info["failure"] == FAILURE_TIMEOUT and info["unreachable_ticks"] == 3 == env.unreachable_ticks
     env.reset(seed=0)
-    assert env.unreachable_ticks == 0
+    assert env.unreachable_ticks == 0 and env.commanded_wrist_pose() is None
 
 
 def test_an_unreachable_command_ends_the_rollout_with_stop() -> None:
