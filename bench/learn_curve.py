@@ -74,6 +74,7 @@ def plot(curve: list[dict], path: Path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    curve = [c for c in curve if "tasks" in c]  # evaluated snapshots only
     fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
     minutes = [c["train_s"] / 60 for c in curve]
     tasks = sorted({t for c in curve for t in c.get("tasks", {})})

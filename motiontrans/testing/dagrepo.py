@@ -34,7 +34,7 @@ INDEX_FILE = "sessions.yaml"
 # Not run in these repos: the simulated sessions (they bring their own), and the model half (its
 # stages have tests of their own; their params name the embedded default's tasks).
 EXCLUDED_STAGES = frozenset(
-    {"synth", "train", "finetune", "evaluate_scripted", "evaluate_replay", "evaluate"}
+    {"synth", "train", "finetune", "evaluate_scripted", "evaluate_replay", "evaluate_labels", "evaluate"}
 )
 # Python bytecode (the project's .dvcignore has no patterns yet): ``__pycache__`` inside a code
 # dependency would otherwise change its hash whenever Python writes or updates bytecode.
