@@ -202,7 +202,7 @@ evaluate:                           # policy rollouts in simulation, on held-out
   distractors: false                # no clutter props (the demo's data has each scene's clutter in 50-80 % of
                                     # its episodes); evaluate_generalization adds it (--distractors)
   workers: 2                        # rollout processes
-  record: true                      # each rollout as a format-v1 robot recording
+  record: false                     # true: each rollout as a format-v1 robot recording (rendering every tick: 2-3 min more in make demo)
   policy_seed: 0
   transport: local                  # model: local (in this process) | server (through a policy server)
   server_url: null                  # transport server: ws://HOST:PORT; null: serve-policy on a free loopback port for the run
