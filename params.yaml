@@ -30,6 +30,7 @@ synth:                              # the embedded default: simulated sessions (
   hand_length_sd_m: 0.0121          # adult anthropometry (motiontrans/human/hand.py cites the source)
   robot_demos: {}                   # {human task: n}: robot demos of human tasks (few-shot finetuning data)
   robot_episodes: null              # sessions per robot task (null: episodes); the learn preset's policy needs ~40 a task
+  workers: 2                        # recording processes, a task each (the files are the same bytes with any count)
 
 calibrate:                          # VR headset -> camera (ChArUco + anchor block)
   min_frames: 3                     # board must be found in at least this many frames

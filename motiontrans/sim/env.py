@@ -314,7 +314,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         the rest posture, is out of reach."""
         limit = self.config.unreachable_m
         for q0 in (q, IK_REST_Q):
-            if self.rig.ik(T_world_handbase, q0, iters=_FULL_SOLVE_ITERS)[1] <= limit:
+            if self.rig.reaches(T_world_handbase, q0, limit, iters=_FULL_SOLVE_ITERS):
                 return False
         return True
 
@@ -334,7 +334,7 @@ class MotionTransEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             # the controller's own per-tick solve (deterministic: the step repeats it), then a full one
             if self.rig.ik(T_world_handbase, q)[1] <= limit:
                 return T_world_handbase, False
-            if self.rig.ik(T_world_handbase, q, iters=_FULL_SOLVE_ITERS)[1] <= limit:
+            if self.rig.reaches(T_world_handbase, q, limit, iters=_FULL_SOLVE_ITERS):
                 return T_world_handbase, False
             T_from = compose(self.rig.T_world_base, self.rig.kin.hand_base_pose(q))
             turn = Rotation.from_matrix(T_from[:3, :3].T @ T_world_handbase[:3, :3]).as_rotvec()

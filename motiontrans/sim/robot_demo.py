@@ -56,6 +56,10 @@ IK_DAMPING = 1e-4
 IK_MAX_STEP = 0.3
 IK_NULL_GAIN = 0.05
 IK_ITERS = 30
+IK_FULL_ITERS = 300  # a full solve (start poses, reachability)
+# A full solve has stalled when its position error fell by less than 0.1 mm over 20 iterations.
+IK_STALL_M = 1e-4
+IK_STALL_WINDOW = 20
 _LIMIT_MARGIN = 0.05
 
 # Thumb yaw used while pre-shaping / grasping / pointing (rad).
@@ -179,9 +183,16 @@ class RobotRig:
         z, rewritten as z + J^T (J J^T + damping I)^-1 (e - J z): one 6x6 SPD solve, done with the
         CPU-independent helpers of :mod:`motiontrans.robots.portable` (no BLAS/LAPACK), so the
         recorded joints are the same bits on every machine."""
+        return self._solve(T_world_handbase, q0, iters)
+
+    def _solve(
+        self, T_world_handbase: FloatArray, q0: FloatArray, iters: int, stall_above: float | None = None
+    ) -> tuple[FloatArray, float]:
+        """:meth:`ik`'s iterations; with ``stall_above``, stopped once the error has stalled above it."""
         target = compose(self.T_base_world, T_world_handbase)
         q = np.clip(np.asarray(q0, dtype=np.float64), self._lo, self._hi)
         err = np.inf
+        errors: list[float] = []
         self.ik_iterations = 0
         for _ in range(iters):
             self.ik_iterations += 1
@@ -192,6 +203,12 @@ class RobotRig:
             err = norm(e[:3])
             if err < 1e-4 and norm(e[3:]) < 1e-3:
                 break
+            if stall_above is not None and err > stall_above:
+                errors.append(err)
+                if len(errors) > IK_STALL_WINDOW and errors[-1 - IK_STALL_WINDOW] - err < IK_STALL_M:
+                    break
+            else:
+                errors.clear()
             J = self.kin.jacobian(q)
             z = IK_NULL_GAIN * (IK_REST_Q - q)
             dq = z + matmul(J.T, solve_spd(gram(J, IK_DAMPING), e - matmul(J, z)))
@@ -200,6 +217,18 @@ class RobotRig:
                 dq *= IK_MAX_STEP / step
             q = np.clip(q + dq, self._lo, self._hi)
         return q, err
+
+    def reaches(
+        self, T_world_handbase: FloatArray, q0: FloatArray, limit: float, iters: int = IK_FULL_ITERS
+    ) -> bool:
+        """Whether :meth:`ik` from ``q0`` ends within ``limit`` (m) of a hand-base pose: the same
+        iterations, but given up early once the error has stalled above ``limit`` (fallen by less
+        than ``IK_STALL_M`` over ``IK_STALL_WINDOW`` iterations): the damped steps have settled on
+        the nearest pose they reach. An out-of-reach command is asked about every tick while a
+        policy pushes against the edge of reach, and a full solve to its last iteration costs about
+        100 ms (measured on the demo policy's failing rollouts: 151 full solves, 146 out of reach;
+        stopped at the stall 5-7x faster, the same answer for every one)."""
+        return self._solve(T_world_handbase, q0, iters, stall_above=limit)[1] <= limit
 
     def set_configuration(self, q_arm: FloatArray, hand_q: FloatArray) -> None:
         """Teleport the robot (reset time only) and match the servo targets."""

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from motiontrans.config import added_field, to_mapping
+from motiontrans.config import added_field, from_mapping, to_mapping
 from motiontrans.errors import ConfigError
 from motiontrans.human.hand import (
     ADULT_HAND_LENGTH_M,
@@ -52,6 +52,7 @@ from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
 from motiontrans.sim.tasks import MECHANISM_STUDY_TASKS, TASKS, Task, TaskEmbodiment
 
 MANIFEST_NAME = "synth_manifest.json"
+_NOT_IN_MANIFEST = ("workers",)  # how the campaign was run, not what it is
 MIXED_SCENES = "mixed"
 SECONDS_NS = 1_000_000_000
 SESSION_SLOT_S = 60  # device-clock spacing of consecutive sessions of one task
@@ -86,6 +87,8 @@ class SynthConfig:
     # Sessions per robot task (None: ``episodes``). Robot demos are cheap in simulation and a policy
     # needs tens of them a task to learn a task; human tasks keep ``episodes``.
     robot_episodes: int | None = added_field(None)
+    # Recording processes (tasks in parallel); the files do not depend on it.
+    workers: int = added_field(1)
 
     def episodes_of(self, task: str) -> int:
         """Sessions of one task: ``robot_episodes`` for a robot task when set, else ``episodes``."""
@@ -116,6 +119,7 @@ class SynthConfig:
         checks = [
             (self.episodes >= 0, "episodes must be >= 0"),
             (self.robot_episodes is None or self.robot_episodes >= 0, "robot_episodes must be >= 0"),
+            (self.workers >= 1, "workers must be >= 1"),
             (self.width >= 16 and self.height >= 16, "width and height must be >= 16 px"),
             (self.anchor_noise_mm >= 0, "anchor_noise_mm must be >= 0"),
             (self.takes_per_mount >= 1, "takes_per_mount must be >= 1"),
@@ -257,110 +261,163 @@ def _validate(path: Path) -> None:
         raise RuntimeError(f"synth wrote an invalid session: {result.one_line()}")
 
 
+@dataclass
+class _TaskRecording:
+    """What recording one task's sessions gave: its summaries (first frames dropped), calibration
+    entries and the first frame of its first session (for the preview)."""
+
+    sessions: list[SessionSummary] = field(default_factory=list)
+    calibrations: list[dict[str, Any]] = field(default_factory=list)
+    first_frame: np.ndarray | None = None
+
+
 def synth(
     config: SynthConfig, out_dir: Path | str, *, preview: Path | str | None = None, progress: bool = False
 ) -> SynthResult:
     """Record the campaign into ``out_dir`` (``<session_id>.mcap`` + ``.truth.json`` each, and the
-    manifest); optionally a PNG contact sheet of each task's first frame at ``preview``."""
-    from tqdm import tqdm
+    manifest); optionally a PNG contact sheet of each task's first frame at ``preview``.
 
-    from motiontrans.sim.calibration_session import record_calibration_session
+    Tasks are recorded by ``config.workers`` processes, a task wholly by one of them: a task's
+    sessions reuse that task's own worlds in the same order whatever the worker count, so the files
+    are the same bytes with 1 worker or many."""
+    from tqdm import tqdm
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     result = SynthResult(out)
-    recorder = RecorderConfig(jpeg_quality=config.jpeg_quality)
-    worlds = _Worlds(config.intrinsics)
-    hand_lengths = operator_hand_lengths(config)
     bar = tqdm(total=plan_sessions(config), disable=not progress, unit="session", desc="synth")
     try:
-        for t_index, name in enumerate(config.tasks):
-            task = TASKS.get(name)
-            base_ns = DEFAULT_START_NS + t_index * TASK_SLOT_S * SECONDS_NS
-            mount = None
-            for index in range(config.episodes_of(name)):
-                session_id, calib_id = session_ids(task, index, config.takes_per_mount)
-                rng = episode_rng(config.seed, name, index)
-                abandon = _abandon(config, name, index)
-                if task.embodiment == "robot":
-                    scene = _scene_for(config, name, index)
-                    world, renderer, rig = worlds.get(scene, task)
-                    start_ns = base_ns + index * SESSION_SLOT_S * SECONDS_NS
-                    summary = record_robot_session(
-                        out / f"{session_id}.mcap",
-                        world=world,
-                        rig=rig,
-                        renderer=renderer,
-                        task=task,
-                        rng=rng,
-                        session_id=session_id,
-                        config=recorder,
-                        start_ns=start_ns,
-                        abandon=abandon,
-                        distractor_share=config.distractor_share,
-                    )
-                else:
-                    group, k = divmod(index, config.takes_per_mount)
-                    scene = _scene_for(config, name, "group", group)
-                    slot = group * (config.takes_per_mount + 1)
-                    if k == 0:
-                        mount = sample_mount(episode_rng(config.seed, name, "mount", group))
-                        calib_path = out / f"{calib_id}.mcap"
-                        record_calibration_session(
-                            calib_path,
-                            session_id=calib_id,
-                            T_headset_camera=mount,
-                            intrinsics=config.calibration_intrinsics,
-                            anchor_noise_mm=config.anchor_noise_mm,
-                            rng=episode_rng(config.seed, name, "calibration", group),
-                            n_frames=config.calibration_frames,
-                            camera_serial=recorder.camera_serial,
-                            headset_serial=recorder.headset_serial,
-                            start_ns=base_ns + slot * SESSION_SLOT_S * SECONDS_NS,
-                        )
-                        _validate(calib_path)
-                        result.calibrations.append(
-                            {"session_id": calib_id, "task": name, "file": calib_path.name}
-                        )
-                        bar.update(1)
-                    assert mount is not None
-                    world, renderer, _ = worlds.get(scene, task)
-                    operator = group_operator(config, name, group)
-                    summary = record_human_session(
-                        out / f"{session_id}.mcap",
-                        world=world,
-                        renderer=renderer,
-                        task=task,
-                        rng=rng,
-                        session_id=session_id,
-                        calibration_session_id=calib_id,
-                        T_headset_camera=mount,
-                        config=recorder,
-                        start_ns=base_ns + (slot + 1 + k) * SESSION_SLOT_S * SECONDS_NS,
-                        abandon=abandon,
-                        distractor_share=config.distractor_share,
-                        skeleton=skeleton_of_length(hand_lengths[operator]),
-                        operator=operator,
-                    )
-                _validate(summary.path)
-                if name not in result.first_frames and summary.first_rgb is not None:
-                    result.first_frames[name] = summary.first_rgb
-                summary.first_rgb = None
-                result.sessions.append(summary)
-                bar.update(1)
-            for index in range(config.robot_demos.get(name, 0)):
-                summary = _record_robot_demo(config, out, worlds, recorder, task, index, base_ns)
-                _validate(summary.path)
-                summary.first_rgb = None
-                result.sessions.append(summary)
-                bar.update(1)
+        for name, recorded in zip(config.tasks, _record_tasks(config, out), strict=True):
+            result.sessions.extend(recorded.sessions)
+            result.calibrations.extend(recorded.calibrations)
+            if recorded.first_frame is not None:
+                result.first_frames[name] = recorded.first_frame
+            bar.update(len(recorded.sessions) + len(recorded.calibrations))
     finally:
         bar.close()
-        worlds.close()
     write_json_atomic(result.manifest_path, manifest(config, result))
     if preview is not None:
         write_preview(preview, result.first_frames, config.tasks)
     return result
+
+
+def _record_tasks(config: SynthConfig, out: Path) -> Iterator[_TaskRecording]:
+    """Each task's recording, in ``config.tasks`` order."""
+    jobs = list(enumerate(config.tasks))
+    workers = min(config.workers, len(jobs))
+    if workers <= 1:
+        worlds = _Worlds(config.intrinsics)
+        try:
+            for t_index, name in jobs:
+                yield _record_task(config, out, t_index, name, worlds)
+        finally:
+            worlds.close()
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn: a forked MuJoCo GL context is not usable in the child; the config travels as its
+    # mapping (its read-only mappings do not pickle)
+    mapping = to_mapping(config)
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield from pool.map(
+            _record_task_alone, *zip(*[(mapping, out, i, name) for i, name in jobs], strict=True)
+        )
+
+
+def _record_task_alone(mapping: dict[str, Any], out: Path, t_index: int, name: str) -> _TaskRecording:
+    """:func:`_record_task` of a worker process: the config from its mapping, worlds of its own."""
+    config = from_mapping(SynthConfig, mapping, where="synth")
+    worlds = _Worlds(config.intrinsics)
+    try:
+        return _record_task(config, out, t_index, name, worlds)
+    finally:
+        worlds.close()
+
+
+def _record_task(config: SynthConfig, out: Path, t_index: int, name: str, worlds: _Worlds) -> _TaskRecording:
+    """Every session of task ``name`` (the ``t_index``-th of the campaign): its episodes, human mount
+    groups' calibration sessions and robot demos, each validated after writing."""
+    from motiontrans.sim.calibration_session import record_calibration_session
+
+    recorder = RecorderConfig(jpeg_quality=config.jpeg_quality)
+    hand_lengths = operator_hand_lengths(config)
+    recorded = _TaskRecording()
+    task = TASKS.get(name)
+    base_ns = DEFAULT_START_NS + t_index * TASK_SLOT_S * SECONDS_NS
+    mount = None
+    for index in range(config.episodes_of(name)):
+        session_id, calib_id = session_ids(task, index, config.takes_per_mount)
+        rng = episode_rng(config.seed, name, index)
+        abandon = _abandon(config, name, index)
+        if task.embodiment == "robot":
+            scene = _scene_for(config, name, index)
+            world, renderer, rig = worlds.get(scene, task)
+            start_ns = base_ns + index * SESSION_SLOT_S * SECONDS_NS
+            summary = record_robot_session(
+                out / f"{session_id}.mcap",
+                world=world,
+                rig=rig,
+                renderer=renderer,
+                task=task,
+                rng=rng,
+                session_id=session_id,
+                config=recorder,
+                start_ns=start_ns,
+                abandon=abandon,
+                distractor_share=config.distractor_share,
+            )
+        else:
+            group, k = divmod(index, config.takes_per_mount)
+            scene = _scene_for(config, name, "group", group)
+            slot = group * (config.takes_per_mount + 1)
+            if k == 0:
+                mount = sample_mount(episode_rng(config.seed, name, "mount", group))
+                calib_path = out / f"{calib_id}.mcap"
+                record_calibration_session(
+                    calib_path,
+                    session_id=calib_id,
+                    T_headset_camera=mount,
+                    intrinsics=config.calibration_intrinsics,
+                    anchor_noise_mm=config.anchor_noise_mm,
+                    rng=episode_rng(config.seed, name, "calibration", group),
+                    n_frames=config.calibration_frames,
+                    camera_serial=recorder.camera_serial,
+                    headset_serial=recorder.headset_serial,
+                    start_ns=base_ns + slot * SESSION_SLOT_S * SECONDS_NS,
+                )
+                _validate(calib_path)
+                recorded.calibrations.append({"session_id": calib_id, "task": name, "file": calib_path.name})
+            assert mount is not None
+            world, renderer, _ = worlds.get(scene, task)
+            operator = group_operator(config, name, group)
+            summary = record_human_session(
+                out / f"{session_id}.mcap",
+                world=world,
+                renderer=renderer,
+                task=task,
+                rng=rng,
+                session_id=session_id,
+                calibration_session_id=calib_id,
+                T_headset_camera=mount,
+                config=recorder,
+                start_ns=base_ns + (slot + 1 + k) * SESSION_SLOT_S * SECONDS_NS,
+                abandon=abandon,
+                distractor_share=config.distractor_share,
+                skeleton=skeleton_of_length(hand_lengths[operator]),
+                operator=operator,
+            )
+        _validate(summary.path)
+        if recorded.first_frame is None and summary.first_rgb is not None:
+            recorded.first_frame = summary.first_rgb
+        summary.first_rgb = None
+        recorded.sessions.append(summary)
+    for index in range(config.robot_demos.get(name, 0)):
+        summary = _record_robot_demo(config, out, worlds, recorder, task, index, base_ns)
+        _validate(summary.path)
+        summary.first_rgb = None
+        recorded.sessions.append(summary)
+    return recorded
 
 
 def _record_robot_demo(
@@ -407,7 +464,7 @@ def manifest(config: SynthConfig, result: SynthResult) -> dict[str, Any]:
                     "mean_score": sum(s.score for s in group) / len(group),
                 }
     return {
-        "config": to_mapping(config),
+        "config": {k: v for k, v in to_mapping(config).items() if k not in _NOT_IN_MANIFEST},
         "sessions": sessions,
         "calibrations": sorted(result.calibrations, key=lambda d: d["session_id"]),
         "operators": {

@@ -92,6 +92,25 @@ def test_an_unreachable_command_is_clamped_and_the_rollout_goes_on(env) -> None:
     assert env.unreachable_ticks == 0 and env.commanded_wrist_pose() is None
 
 
+def test_reaches_answers_as_the_full_solve_does_and_gives_up_early_out_of_reach(env) -> None:
+    from motiontrans.sim.robot_demo import IK_FULL_ITERS
+
+    env.reset(seed=0)
+    rig, q = env.rig, env.controller.q_cmd
+    T_world_here = rig.T_world_base @ rig.kin.hand_base_pose(q)
+    near = T_world_here.copy()
+    near[:3, 3] += (0.05, 0.0, -0.03)  # 6 cm away, within reach: more than a per-tick solve's way
+    far = T_world_here.copy()
+    far[:3, 3] += (0.0, 0.0, 2.0)  # 2 m up: beyond the arm
+    for target, reachable in ((T_world_here, True), (near, True), (far, False)):
+        assert (rig.ik(target, q, iters=IK_FULL_ITERS)[1] <= 0.02) is reachable
+        assert rig.reaches(target, q, 0.02) is reachable
+    rig.ik(far, q, iters=IK_FULL_ITERS)
+    assert rig.ik_iterations == IK_FULL_ITERS  # the full solve runs to its last iteration
+    rig.reaches(far, q, 0.02)
+    assert rig.ik_iterations < IK_FULL_ITERS // 3  # given up once stalled
+
+
 def test_an_unreachable_command_ends_the_rollout_with_stop() -> None:
     env = MotionTransEnv(TASK, **SIZE, on_unreachable="stop")
     try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -92,10 +93,10 @@ def test_manifest_and_preview(campaign) -> None:
     assert sheet is not None and sheet.shape == (180, 640, 3)
 
 
-def test_same_seed_gives_identical_files(campaign, tmp_path) -> None:
+def test_same_seed_gives_identical_files_with_any_worker_count(campaign, tmp_path) -> None:
     config, out, _ = campaign
     again = tmp_path / "again"
-    synth(config, again, preview=again / "preview.png")
+    synth(dataclasses.replace(config, workers=2), again, preview=again / "preview.png")
     assert _files(again) == _files(out)
 
 
