@@ -14,6 +14,7 @@ from typing import Literal
 
 import numpy as np
 
+from motiontrans.config import added_field
 from motiontrans.geometry import FloatArray
 from motiontrans.workspace import ROBOT_BASE_POS, WORKSPACE_CENTER
 
@@ -44,8 +45,15 @@ class MethodConfig:
     regularization: float = 4e-3  # weight of ||q - q_previous||^2
     low_pass_alpha: float = 0.1  # y += alpha (x - y), 1 = no filter; reset per episode
     dexpilot: DexPilotConfig = field(default_factory=DexPilotConfig)
+    # The operator's rest hand (the fingers' median over the episode's first this many seconds)
+    # becomes the robot's open hand (motiontrans.retarget.openhand); 0: off, the retargeted angles
+    # as they are (upstream). Off, a relaxed human hand retargets to closure 0.43 and the replayed
+    # robot never releases what it carries (issue 25).
+    open_at_rest_s: float = added_field(0.3)
 
     def __post_init__(self) -> None:
+        if not (self.open_at_rest_s >= 0.0 and math.isfinite(self.open_at_rest_s)):
+            raise ValueError("method: open_at_rest_s must be a finite number >= 0")
         if self.scaling <= 0 or self.huber_delta <= 0 or self.regularization < 0:
             raise ValueError("method: scaling and huber_delta must be > 0, regularization >= 0")
         if not 0.0 < self.low_pass_alpha <= 1.0:

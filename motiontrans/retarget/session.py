@@ -33,6 +33,7 @@ from motiontrans.interim import (
 )
 from motiontrans.retarget.config import RetargetConfig
 from motiontrans.retarget.frames import human_hand_in_camera, robot_hand_base_in_camera
+from motiontrans.retarget.openhand import open_at_rest, rest_reference
 from motiontrans.retarget.reach import Reachability, check_reachability
 from motiontrans.retarget.retargeter import HandRetargeter
 from motiontrans.robots import params as P
@@ -247,6 +248,14 @@ def retarget_human(
     else:
         T_cam_hb, kp_hb = np.zeros((0, 4, 4)), np.zeros((0, 21, 3))
     result = retargeter.retarget(kp_hb)
+    t_ns = _column(frames, "t_ns")
+    q = result.q
+    open_facts: dict[str, Any] = {"enabled": config.method.open_at_rest_s > 0}
+    if config.method.open_at_rest_s > 0:
+        # after the objective (and its residual): a joint-space zero, not a different fit
+        rest = rest_reference(result.q, t_ns, config.method.open_at_rest_s)
+        q = open_at_rest(result.q, rest)
+        open_facts.update(window_s=config.method.open_at_rest_s, rest_q=[float(v) for v in rest])
     reach = None
     T_base_camera = None
     if config.reachability.enabled and N:
@@ -255,9 +264,9 @@ def retarget_human(
     reachable = reach.reachable if reach is not None else np.ones(N, dtype=bool)
     table = trajectory_table(
         _column(frames, "frame_index"),
-        _column(frames, "t_ns"),
+        t_ns,
         T_cam_hb,
-        result.q,
+        q,
         result.residual,
         reachable,
     )
@@ -275,6 +284,7 @@ def retarget_human(
             "final_step_rad": result.stats.final_step,
         },
         "repaired_frames": int(np.asarray(_column(frames, "hand_repaired"), dtype=bool).sum()) if N else 0,
+        "open_at_rest": open_facts,
         "reachability": _reach_facts(reach, T_base_camera, "nominal"),
         "unreachable_share": reach.unreachable_share if reach is not None else 0.0,
     }
