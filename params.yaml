@@ -59,6 +59,8 @@ retarget:
     huber_delta: 0.02
     regularization: 0.004           # towards the previous frame
     low_pass_alpha: 0.1             # reset at every episode
+    open_at_rest_s: 0.3             # the operator's hand over the first 0.3 s is the robot's open hand (0: off);
+                                    # without it a relaxed hand retargets to closure 0.43, never released (issue 25)
     dexpilot:
       project_dist: 0.03
       escape_dist: 0.05
