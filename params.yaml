@@ -146,7 +146,8 @@ policy:                             # the multi-task Diffusion Policy (small CPU
   n_groups: 8
   step_embedding_dim: 32
   train_timesteps: 100              # DDPM steps at training
-  inference_steps: 16               # DDIM steps in act()
+  inference_steps: 8                # DDIM steps in act(); measured on the learn policy's held-out chunks (clean-chunk
+                                    # prediction): position error 15.08 mm at 16 steps, 15.04 at 8, 15.13 at 4
   beta_schedule: squaredcos_cap_v2
   clip_sample: true
   prediction: sample                # what the U-Net predicts: sample (the clean chunk) | epsilon (the noise, Diffusion Policy)
