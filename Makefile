@@ -28,11 +28,12 @@ $(STAMP): pyproject.toml constraints.txt
 	@touch $(STAMP)
 
 # The main job on the embedded default: generate the simulated sessions (DVC stage `synth`, cached),
-# refresh the session index, then rebuild everything downstream (`dvc repro`).
+# refresh the session index, then rebuild everything downstream (`dvc repro`) and the LeRobot
+# export (exports/dvc.yaml, seconds), so that `dvc status` afterwards lists only the experiments.
 demo: $(STAMP)
 	$(BIN)/dvc repro synth
 	$(BIN)/motiontrans index data/raw --out sessions.yaml
-	$(BIN)/dvc repro
+	$(BIN)/dvc repro dvc.yaml exports/dvc.yaml
 	@echo "dataset: data/dataset   report: data/report/report.md   training view: data/training_view/metrics.json"
 	@echo "policy: data/models/default   evaluation: data/evaluate/default (scripted: data/evaluate/scripted, replay: data/evaluate/replay, labels: data/evaluate/labels)"
 	@cat data/evaluate/labels/table.md data/evaluate/default/table.md
