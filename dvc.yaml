@@ -163,6 +163,7 @@ stages:
       - motiontrans/errors.py
       - motiontrans/io.py
       - motiontrans/registry.py
+      - motiontrans/version.py
       - stages/train.py
       - stages/common.py
     params:
@@ -209,6 +210,7 @@ stages:
       - motiontrans/errors.py
       - motiontrans/io.py
       - motiontrans/registry.py
+      - motiontrans/version.py
       - stages/finetune.py
       - stages/common.py
     params:
@@ -266,6 +268,7 @@ stages:
       - motiontrans/deploy/server.py
       - motiontrans/deploy/session.py
       - motiontrans/deploy/wire.py
+      - motiontrans/version.py
       - commands/cli.py
       - commands/serve_policy.py
       - stages/evaluate.py
@@ -327,6 +330,7 @@ stages:
       - motiontrans/deploy/server.py
       - motiontrans/deploy/session.py
       - motiontrans/deploy/wire.py
+      - motiontrans/version.py
       - commands/cli.py
       - commands/serve_policy.py
       - stages/evaluate.py
@@ -388,6 +392,7 @@ stages:
       - motiontrans/deploy/server.py
       - motiontrans/deploy/session.py
       - motiontrans/deploy/wire.py
+      - motiontrans/version.py
       - commands/cli.py
       - commands/serve_policy.py
       - stages/evaluate.py
@@ -449,6 +454,7 @@ stages:
       - motiontrans/deploy/server.py
       - motiontrans/deploy/session.py
       - motiontrans/deploy/wire.py
+      - motiontrans/version.py
       - commands/cli.py
       - commands/serve_policy.py
       - stages/evaluate.py

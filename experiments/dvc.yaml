@@ -49,6 +49,7 @@ stages:
       - motiontrans/deploy/server.py
       - motiontrans/deploy/session.py
       - motiontrans/deploy/wire.py
+      - motiontrans/version.py
       - commands/cli.py
       - commands/serve_policy.py
       - stages/evaluate.py
@@ -115,6 +116,7 @@ stages:
       - motiontrans/deploy/server.py
       - motiontrans/deploy/session.py
       - motiontrans/deploy/wire.py
+      - motiontrans/version.py
       - commands/cli.py
       - commands/serve_policy.py
       - stages/evaluate.py

@@ -226,3 +226,13 @@ def test_committed_bucket_pipelines_are_what_the_index_writes():
     assert sorted(found) == sorted(expected), "run: motiontrans index data/raw --out sessions.yaml"
     stale = [rel for rel in expected if found[rel] != expected[rel]]
     assert not stale, f"stale (run: motiontrans index data/raw --out sessions.yaml): {stale}"
+
+
+def test_the_version_written_into_outputs_is_the_package_version():
+    import tomllib
+
+    from motiontrans.version import __version__
+
+    assert __version__ == tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    # the package root carries no version: every stage imports it, so it is no stage's dependency
+    assert "__version__ =" not in (ROOT / "motiontrans" / "__init__.py").read_text()

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from motiontrans import __version__
+from motiontrans.version import __version__
 from motiontrans.dataset.schema import EMBODIMENTS
 from motiontrans.deploy.protocol import PROTOCOL_VERSION, ActionSpec, ObservationSpec
 from motiontrans.policy.checkpoint import CARD_FILE, EMA_WEIGHTS_FILE, METADATA_FILE

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from motiontrans import __version__
+from motiontrans.version import __version__
 from motiontrans.config import from_mapping, to_mapping
 from motiontrans.dataset.images import ImageTransform
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset

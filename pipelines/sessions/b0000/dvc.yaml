@@ -118,6 +118,7 @@ stages:
     - motiontrans/retarget/config.py
     - motiontrans/retarget/frames.py
     - motiontrans/retarget/methods.py
+    - motiontrans/retarget/openhand.py
     - motiontrans/retarget/reach.py
     - motiontrans/retarget/retargeter.py
     - motiontrans/retarget/session.py
