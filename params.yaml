@@ -88,6 +88,10 @@ retarget:
   alignment:                        # fixed human -> robot hand rotation (hand base frame, on the right)
     enabled: true                   # false: upstream's stabilised-frame rule as is (ablation)
     rotvec_deg: [0.44, 1.25, 11.32] # the avatar's estimate: python -m motiontrans.retarget.alignment
+    placement: grasp_centre         # which hand point the fixed transform aligns: wrist (upstream) | grasp_centre
+                                    # (the Inspire grasp centre on the operator's, scaled to their hand; with
+                                    # the wrists aligned it sits 4.3 cm further along the fingers, issue 25)
+    placement_share: 1.0            # share of that shift applied (grasp_centre only)
   allow_failed_calibration: false
 
 prepare:

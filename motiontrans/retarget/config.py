@@ -139,8 +139,21 @@ class AlignmentConfig:
 
     enabled: bool = True
     rotvec_deg: tuple[float, float, float] = AVATAR_ALIGNMENT_ROTVEC_DEG
+    # Which point of the hand the fixed transform aligns (motiontrans.retarget.placement): "wrist"
+    # puts the robot hand base on the human wrist (upstream); "grasp_centre" shifts it so the
+    # Inspire hand's grasp centre lands on the operator's (scaled to their hand size), which with
+    # the wrists aligned sits 4.3 cm further along the fingers and grasps beyond the object.
+    # Default by measurement (issue 25, replay of 38 human episodes, embedded default + 29 more):
+    # wrist 11/38 successes, grasp_centre share 1.0 17/38, share 0.5 17/38 (a tie: 1.0, the geometry).
+    placement: Literal["wrist", "grasp_centre"] = added_field("grasp_centre")
+    # The share of that shift applied (1: the centres meet); only with placement grasp_centre.
+    placement_share: float = added_field(1.0)
 
     def __post_init__(self) -> None:
+        if self.placement not in ("wrist", "grasp_centre"):
+            raise ValueError("alignment: placement must be wrist or grasp_centre")
+        if not (0.0 <= self.placement_share <= 1.5 and math.isfinite(self.placement_share)):
+            raise ValueError("alignment: placement_share must be in [0, 1.5]")
         if len(self.rotvec_deg) != 3 or not all(math.isfinite(float(v)) for v in self.rotvec_deg):
             raise ValueError("alignment: rotvec_deg must be 3 finite numbers (degrees)")
         if math.hypot(*(float(v) for v in self.rotvec_deg)) > 90.0:

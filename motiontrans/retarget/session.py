@@ -34,6 +34,7 @@ from motiontrans.interim import (
 from motiontrans.retarget.config import RetargetConfig
 from motiontrans.retarget.frames import human_hand_in_camera, robot_hand_base_in_camera
 from motiontrans.retarget.openhand import open_at_rest, rest_reference
+from motiontrans.retarget.placement import grasp_centre_offset, palm_length, shifted
 from motiontrans.retarget.reach import Reachability, check_reachability
 from motiontrans.retarget.retargeter import HandRetargeter
 from motiontrans.robots import params as P
@@ -247,6 +248,18 @@ def retarget_human(
         )
     else:
         T_cam_hb, kp_hb = np.zeros((0, 4, 4)), np.zeros((0, 21, 3))
+    offset = np.zeros(3)
+    if config.alignment.placement == "grasp_centre":
+        # after the keypoints are taken into the hand base: the objective's wrist -> tip vectors do
+        # not move with the frame, only the commanded hand base does (and its reachability)
+        offset = grasp_centre_offset(kp_hb, config.alignment.placement_share)
+        T_cam_hb = shifted(T_cam_hb, offset)
+    placement_facts = {
+        "placement": config.alignment.placement,
+        "share": config.alignment.placement_share if config.alignment.placement == "grasp_centre" else 0.0,
+        "palm_length_m": palm_length(kp_hb),
+        "offset_m": [float(v) for v in offset],
+    }
     result = retargeter.retarget(kp_hb)
     t_ns = _column(frames, "t_ns")
     q = result.q
@@ -285,6 +298,7 @@ def retarget_human(
         },
         "repaired_frames": int(np.asarray(_column(frames, "hand_repaired"), dtype=bool).sum()) if N else 0,
         "open_at_rest": open_facts,
+        "hand_base_placement": placement_facts,
         "reachability": _reach_facts(reach, T_base_camera, "nominal"),
         "unreachable_share": reach.unreachable_share if reach is not None else 0.0,
     }

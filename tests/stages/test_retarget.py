@@ -186,10 +186,13 @@ def test_human_session(outputs, ingest):
     for t in (0, N_HUMAN - 1):
         T_cam = VR_TO_CAMERA @ invert(ingest["head"][t]) @ stabilised_wrist_frame(ingest["joints"][t])
         T_cam = T_cam @ P.T_STABWRIST_HANDBASE @ T_align
-        np.testing.assert_allclose(pos[t], T_cam[:3, 3], atol=1e-9)
+        # the default placement shifts the hand base along its own axes (the grasp centres meet)
+        offset = np.array(facts["hand_base_placement"]["offset_m"])
+        np.testing.assert_allclose(pos[t], T_cam[:3, 3] + T_cam[:3, :3] @ offset, atol=1e-9)
         np.testing.assert_allclose(Rotation.from_quat(quat[t]).as_matrix(), T_cam[:3, :3], atol=1e-9)
     assert np.all(np.sum(quat[1:] * quat[:-1], axis=1) > 0)  # continuous quaternion signs
-    assert 0.3 < pos[0, 2] < 0.8  # the hand is in front of the camera
+    wrist0 = pos[0] - Rotation.from_quat(quat[0]).as_matrix() @ offset
+    assert 0.3 < wrist0[2] < 0.8  # the hand (its wrist) is in front of the camera
     assert q[-1, :4].mean() > q[0, :4].mean() + 0.5  # the hand closes
     residual = np.array(table.column("retarget_residual"))
     assert residual.min() > 0 and facts["residual_m"]["mean"] == pytest.approx(residual.mean())
@@ -213,8 +216,19 @@ def test_alignment_ablation_is_the_upstream_frame(outputs, ingest, tmp_path):
         Rotation.from_quat(quat[0]).as_matrix(), (T_cam @ P.T_STABWRIST_HANDBASE)[:3, :3], atol=1e-9
     )
     np.testing.assert_array_equal(facts["hand_alignment"], np.eye(3))
-    # Same origin; the alignment only turns the hand base (and so the keypoints the fingers see).
-    assert table.column("wrist_position").to_pylist() == aligned.column("wrist_position").to_pylist()
+
+    # Same origin before the placement shift (which runs along each hand base's own axes); the
+    # alignment only turns the hand base (and so the keypoints the fingers see).
+    def origin(t: pa.Table, offset: list[float]) -> np.ndarray:
+        R = Rotation.from_quat(np.array(t.column("wrist_quat_xyzw").to_pylist())).as_matrix()
+        return np.array(t.column("wrist_position").to_pylist()) - R @ np.array(offset)
+
+    aligned_facts = json.loads((outputs[0] / "h1" / "facts.json").read_text())
+    np.testing.assert_allclose(
+        origin(table, facts["hand_base_placement"]["offset_m"]),
+        origin(aligned, aligned_facts["hand_base_placement"]["offset_m"]),
+        atol=1e-12,
+    )
 
 
 def test_robot_session(outputs, ingest):
@@ -316,3 +330,28 @@ def test_calibration_failure_record_rejects_its_human_sessions(ingest, tmp_path)
     outcome = run_retarget(ingest["root"] / "h1", record, tmp_path / "h1", FAST)
     assert outcome.status == "rejected"
     assert "calibration 'cal01' did not pass" in outcome.reason and "too_few_frames" in outcome.reason
+
+
+def test_grasp_centre_placement_shifts_only_the_hand_base(ingest, tmp_path):
+    # retarget.alignment.placement: the hand base moves along its own axes by the grasp-centre
+    # offset of the operator's hand size; rotations and the fitted hand joints stay as they are.
+    from motiontrans.retarget.placement import REFERENCE_PALM_LENGTH_M, grasp_centre_offset
+
+    runs = {}
+    for placement in ("wrist", "grasp_centre"):
+        alignment = AlignmentConfig(placement=placement)
+        config = RetargetConfig(reachability=FAST.reachability, alignment=alignment)
+        run_retarget(ingest["root"] / "h1", ingest["cal"], tmp_path / placement, config)
+        runs[placement] = _read(tmp_path / placement)
+    (wrist, _), (moved, facts) = runs["wrist"], runs["grasp_centre"]
+    R = Rotation.from_quat(np.array(wrist.column("wrist_quat_xyzw").to_pylist())).as_matrix()
+    p0 = np.array(wrist.column("wrist_position").to_pylist())
+    p1 = np.array(moved.column("wrist_position").to_pylist())
+    offset = np.array(facts["hand_base_placement"]["offset_m"])
+    np.testing.assert_allclose(p1, p0 + R @ offset, atol=1e-12)
+    # the fixture's operator has the reference hand: the centres differ 4.3 cm along the fingers
+    assert facts["hand_base_placement"]["palm_length_m"] == pytest.approx(REFERENCE_PALM_LENGTH_M, abs=1e-4)
+    np.testing.assert_allclose(offset, [-0.009, 0.008, -0.043], atol=5e-4)
+    for name in ("wrist_quat_xyzw", "hand_joints", "retarget_residual"):
+        assert moved.column(name).to_pylist() == wrist.column(name).to_pylist()
+    np.testing.assert_allclose(grasp_centre_offset(np.zeros((0, 21, 3)), 0.5), 0.5 * offset, atol=5e-4)
