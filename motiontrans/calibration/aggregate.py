@@ -23,8 +23,13 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from motiontrans.calibration.numerics import chordal_mean_quat, matmul, norm, rotation_from_matrix
 from motiontrans.geometry import FloatArray, invert
 from motiontrans.registry import Registry
+
+# Everything here is BLAS- and LAPACK-free, so that the result bits do not depend on the CPU (no
+# ``@``, no ``np.linalg`` but element-wise norms, no ``Rotation.from_matrix`` / ``mean``): see
+# :mod:`motiontrans.calibration.numerics`.
 
 
 @dataclass(frozen=True)
@@ -56,22 +61,22 @@ def pose_from_parts(R: FloatArray, t: FloatArray) -> FloatArray:
 
 def rotation_distance_rad(R_a: FloatArray, R_b: FloatArray) -> FloatArray:
     """Geodesic angle(s) between rotation matrices (..., 3, 3)."""
-    R_rel = np.swapaxes(R_a, -1, -2) @ R_b
-    cos = (np.trace(R_rel, axis1=-2, axis2=-1) - 1.0) / 2.0
+    R_rel = matmul(np.swapaxes(R_a, -1, -2), R_b)
+    cos = (R_rel[..., 0, 0] + R_rel[..., 1, 1] + R_rel[..., 2, 2] - 1.0) / 2.0
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
 def geodesic_median_rotation(R: FloatArray, iterations: int = 50, tol: float = 1e-12) -> FloatArray:
     """Weiszfeld iteration for the rotation minimising the sum of geodesic distances (R: (N, 3, 3))."""
-    rotations = Rotation.from_matrix(R)
-    current = rotations.mean()
+    rotations = rotation_from_matrix(R)
+    current = Rotation.from_quat(chordal_mean_quat(rotations.as_quat()))
     for _ in range(iterations):
         residual = (current.inv() * rotations).as_rotvec()
-        dist = np.linalg.norm(residual, axis=1)
+        dist = np.sqrt(residual[:, 0] ** 2 + residual[:, 1] ** 2 + residual[:, 2] ** 2)
         weights = 1.0 / np.maximum(dist, 1e-9)
         step = (residual * weights[:, None]).sum(axis=0) / weights.sum()
         current = current * Rotation.from_rotvec(step)
-        if np.linalg.norm(step) < tol:
+        if norm(step) < tol:
             break
     return current.as_matrix()
 
@@ -89,7 +94,8 @@ def aggregate_median(frames: Sequence[FrameObservation], context: AggregationCon
 @AGGREGATORS.register("mean")
 def aggregate_mean(frames: Sequence[FrameObservation], context: AggregationContext) -> FloatArray:
     X = np.stack([f.X for f in frames])
-    return pose_from_parts(Rotation.from_matrix(X[:, :3, :3]).mean().as_matrix(), X[:, :3, 3].mean(axis=0))
+    R = Rotation.from_quat(chordal_mean_quat(rotation_from_matrix(X[:, :3, :3]).as_quat())).as_matrix()
+    return pose_from_parts(R, X[:, :3, 3].mean(axis=0))
 
 
 @AGGREGATORS.register("joint")
@@ -101,13 +107,13 @@ def aggregate_joint(frames: Sequence[FrameObservation], context: AggregationCont
 
     def compose(params: FloatArray) -> FloatArray:
         delta = pose_from_parts(Rotation.from_rotvec(params[:3]).as_matrix(), params[3:])
-        return start @ delta
+        return matmul(start, delta)
 
     def residuals(params: FloatArray) -> FloatArray:
         X = compose(params)
         out = []
         for obj, img, T_hb in zip(object_points, image_points, T_headset_board, strict=True):
-            T_camera_board = X @ T_hb
+            T_camera_board = matmul(X, T_hb)
             rvec = cv2.Rodrigues(T_camera_board[:3, :3])[0]
             projected, _ = cv2.projectPoints(obj, rvec, T_camera_board[:3, 3].copy(), context.K, context.D)
             out.append((projected.reshape(-1, 2) - img).reshape(-1))

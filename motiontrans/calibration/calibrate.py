@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from motiontrans.calibration.aggregate import (
     AGGREGATORS,
@@ -33,8 +34,9 @@ from motiontrans.calibration.aggregate import (
     rotation_distance_rad,
 )
 from motiontrans.calibration.detect import BoardDetector, FrameDetection, reprojection_rms
+from motiontrans.calibration.numerics import compose, norm, quat_from_matrix, rotation_from_matrix
 from motiontrans.errors import ConfigError, SessionError
-from motiontrans.geometry import FloatArray, interpolate_poses, invert
+from motiontrans.geometry import FloatArray, invert
 from motiontrans.io import write_json_atomic
 
 RESULT_FORMAT = "motiontrans.calibration"
@@ -241,12 +243,16 @@ def _load_inputs(path: Path) -> _Inputs:
 
 
 class _HeadPoses:
-    """T_world_headset at arbitrary times (SLERP between samples), with a coverage check."""
+    """T_world_headset at arbitrary times (SLERP between samples), with a coverage check.
+
+    Like :func:`motiontrans.geometry.interpolate_poses`, but with the rotations taken from the
+    matrices without scipy's SVD (see :mod:`motiontrans.calibration.numerics`)."""
 
     def __init__(self, t_ns: np.ndarray, poses: FloatArray, max_gap_s: float) -> None:
         self.t_ns = t_ns
         self.poses = poses
         self.max_gap_ns = int(max_gap_s * 1e9)
+        self._slerp: Slerp | None = None
 
     def covers(self, t_ns: int) -> bool:
         if len(self.t_ns) == 0:
@@ -257,7 +263,17 @@ class _HeadPoses:
         # Relative seconds keep float64 precision (absolute ns exceed 2**53).
         base = int(self.t_ns[0])
         times = (self.t_ns - base) / 1e9
-        return interpolate_poses(times, self.poses, [(t_ns - base) / 1e9])[0]
+        query = min(max((t_ns - base) / 1e9, float(times[0])), float(times[-1]))  # clamped to the ends
+        out = np.eye(4)
+        for axis in range(3):
+            out[axis, 3] = np.interp(query, times, self.poses[:, axis, 3])
+        if len(times) == 1:
+            out[:3, :3] = Rotation.from_quat(quat_from_matrix(self.poses[0, :3, :3])).as_matrix()
+        else:
+            if self._slerp is None:
+                self._slerp = Slerp(times, rotation_from_matrix(self.poses[:, :3, :3]))
+            out[:3, :3] = self._slerp([query]).as_matrix()[0]
+        return out
 
 
 def calibrate(session_path: Path | str, config: CalibrationConfig = CalibrationConfig()) -> CalibrationResult:
@@ -287,7 +303,7 @@ def _calibrate(path: Path, inputs: _Inputs, config: CalibrationConfig) -> Calibr
     else:
         if not head.covers(inputs.anchor_t_ns):
             raise fail("no head pose near the anchor reading's time", "calibration_no_head_pose")
-        T_board_world = invert(head.at(inputs.anchor_t_ns) @ inputs.T_headset_anchor)
+        T_board_world = invert(compose(head.at(inputs.anchor_t_ns), inputs.T_headset_anchor))
 
     detector = BoardDetector(inputs.board, inputs.K, inputs.D, min_corners=config.min_corners)
     n = len(inputs.image_t_ns)
@@ -307,8 +323,8 @@ def _calibrate(path: Path, inputs: _Inputs, config: CalibrationConfig) -> Calibr
         if not static_head and not head.covers(t_ns):
             status.append("no head pose at this time")
             continue
-        T_board_headset = T_board_world if static_head else T_board_world @ head.at(t_ns)
-        X = invert(detection.T_board_camera) @ T_board_headset
+        T_board_headset = T_board_world if static_head else compose(T_board_world, head.at(t_ns))
+        X = compose(invert(detection.T_board_camera), T_board_headset)
         observations[i] = FrameObservation(
             X, T_board_headset, detection.object_points, detection.image_points
         )
@@ -325,7 +341,7 @@ def _calibrate(path: Path, inputs: _Inputs, config: CalibrationConfig) -> Calibr
     # Outlier rejection around the robust centre, then the configured aggregation of the rest.
     centre = median_pose(np.stack([o.X for o in observations.values()]))
     for i, obs in list(observations.items()):
-        dt_mm = 1e3 * float(np.linalg.norm(obs.X[:3, 3] - centre[:3, 3]))
+        dt_mm = 1e3 * norm(obs.X[:3, 3] - centre[:3, 3])
         dr_deg = float(np.degrees(rotation_distance_rad(obs.X[:3, :3], centre[:3, :3])))
         if dt_mm > config.outlier_translation_mm or dr_deg > config.outlier_rotation_deg:
             status[i] = f"outlier ({dt_mm:.3g} mm, {dr_deg:.3g} deg from the median)"
@@ -388,19 +404,17 @@ def _calibrate(path: Path, inputs: _Inputs, config: CalibrationConfig) -> Calibr
 
 
 def _chain_rms(obs: FrameObservation, X: FloatArray, inputs: _Inputs) -> float:
-    T_camera_board = X @ invert(obs.T_board_headset)
+    T_camera_board = compose(X, invert(obs.T_board_headset))
     return reprojection_rms(obs.object_points, obs.image_points, T_camera_board, inputs.K, inputs.D)
 
 
 def _orthonormalise(T: FloatArray) -> FloatArray:
-    """Snap the rotation part to the nearest rotation (averaging can leave it a hair off)."""
-    U, _, Vt = np.linalg.svd(T[:3, :3])
-    R = U @ Vt
-    if np.linalg.det(R) < 0:
-        U[:, -1] *= -1
-        R = U @ Vt
+    """Snap the rotation part to a rotation (averaging can leave it a hair off): through its unit
+    quaternion, element-wise, not an SVD (LAPACK's bits depend on the CPU; see
+    :mod:`motiontrans.calibration.numerics`). For a matrix ulps off orthogonal this is the nearest
+    rotation to within those ulps."""
     out = np.array(T, dtype=np.float64, copy=True)
-    out[:3, :3] = R
+    out[:3, :3] = Rotation.from_quat(quat_from_matrix(T[:3, :3])).as_matrix()
     out[3] = [0.0, 0.0, 0.0, 1.0]
     return out
 

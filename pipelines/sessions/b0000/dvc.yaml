@@ -25,6 +25,8 @@ stages:
     - motiontrans/recording/validate.py
     - motiontrans/recording/writer.py
     - motiontrans/registry.py
+    - motiontrans/robots/__init__.py
+    - motiontrans/robots/portable.py
     - stages/calibrate.py
     - stages/common.py
     params:

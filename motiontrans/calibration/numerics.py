@@ -1,0 +1,102 @@
+"""Rotation and pose arithmetic for the calibration whose result bits do not depend on the CPU.
+
+Measured on the embedded default's five calibration sessions (issue 26: ``press_stapler-c00.json``
+came out one byte longer on an AMD Zen 4 machine): the OpenCV half of the calibration (ChArUco
+detection, IPPE + LM PnP, Rodrigues, projectPoints) gave the same bits under every CPU-feature
+limit OpenCV honours (``OPENCV_CPU_DISABLE`` down to its SSE3 baseline), with 1, 2 or 8 OpenCV
+threads, with IPP off or capped (``OPENCV_IPP``), and with NumPy's SIMD dispatch off
+(``NPY_DISABLE_CPU_FEATURES``). Only the OpenBLAS kernel changed them: ``OPENBLAS_CORETYPE=Haswell``
+(or ``Zen``) instead of this machine's SkylakeX made ``press_stapler-c00.json`` 2,136 -> 2,137 bytes
+(``vr_to_camera``, ``spread_deg``, ``chain_reprojection_error_px``; up to 4e-12 apart), exactly the
+report, and ``Prescott`` changed all five files. OpenBLAS picks its kernels from the CPU at run
+time: NumPy's ``@`` (dgemm), ``np.linalg.norm`` of a vector (ddot), ``np.linalg.svd`` /
+``eigh``, and through them scipy's ``Rotation.from_matrix`` (an SVD whenever the matrix is not
+orthogonal to the last bit) and ``Rotation.mean`` (``dot`` + ``eigh``).
+
+So the pose arithmetic after the per-frame PnP avoids BLAS and LAPACK: products through
+:func:`motiontrans.robots.portable.matmul` (element-wise ufuncs in a fixed order, as the robot
+simulation does), quaternions from matrices by Markley's element-wise formula, the rotation mean by
+a fixed number of power iterations. Rounding the written numbers instead would not do: a value a
+last bit apart still crosses a rounding boundary now and then. What stays CPU-dependent is
+glibc's libm (``acos``, ``sin`` ... in scipy's rotation code), which picks FMA variants at run
+time: the same on every x86-64 CPU with FMA (x86-64-v3, the project's stated minimum).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.spatial.transform import Rotation
+
+from motiontrans.geometry import FloatArray
+from motiontrans.robots.portable import compose, matmul, norm
+
+__all__ = ["chordal_mean_quat", "compose", "matmul", "norm", "quat_from_matrix", "rotation_from_matrix"]
+
+
+def quat_from_matrix(R: ArrayLike) -> FloatArray:
+    """Unit xyzw quaternion(s) (..., 4) of rotation matrices (..., 3, 3), element-wise.
+
+    Markley's method (the one scipy uses for an orthogonal matrix): the largest of the four
+    quaternion components is taken from the diagonal, the other three from sums and differences
+    of the off-diagonal pairs, then normalised. A matrix a few ulps off orthogonal gives the
+    rotation those ulps away, without the SVD that scipy's ``from_matrix`` would run on it."""
+    M = np.asarray(R, dtype=np.float64)
+    if M.shape[-2:] != (3, 3):
+        raise ValueError(f"quat_from_matrix: expected (..., 3, 3), got {M.shape}")
+    m = [[M[..., i, j] for j in range(3)] for i in range(3)]
+    trace = m[0][0] + m[1][1] + m[2][2]
+    choice = np.argmax(np.stack([m[0][0], m[1][1], m[2][2], trace], axis=-1), axis=-1)
+    candidates = [
+        [1.0 - trace + 2.0 * m[0][0], m[1][0] + m[0][1], m[2][0] + m[0][2], m[2][1] - m[1][2]],
+        [m[0][1] + m[1][0], 1.0 - trace + 2.0 * m[1][1], m[2][1] + m[1][2], m[0][2] - m[2][0]],
+        [m[0][2] + m[2][0], m[1][2] + m[2][1], 1.0 - trace + 2.0 * m[2][2], m[1][0] - m[0][1]],
+        [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1.0 + trace],
+    ]
+    q = np.zeros((*M.shape[:-2], 4))
+    for c, values in enumerate(candidates):
+        pick = choice == c
+        for k in range(4):
+            q[..., k] = np.where(pick, values[k], q[..., k])
+    return _normalised(q)
+
+
+def _normalised(q: FloatArray) -> FloatArray:
+    # Sum of squares in a fixed order (no reduction whose order could vary), then a correctly
+    # rounded sqrt and division.
+    sq = q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1] + q[..., 2] * q[..., 2] + q[..., 3] * q[..., 3]
+    return q / np.sqrt(sq)[..., None]
+
+
+def rotation_from_matrix(R: ArrayLike) -> Rotation:
+    """scipy ``Rotation`` of matrices (..., 3, 3) through :func:`quat_from_matrix` (no SVD).
+    scipy's quaternion algebra (``inv``, ``*``, ``as_rotvec``, ``from_rotvec``, ``as_matrix``,
+    ``Slerp``) is compiled scalar code that calls no BLAS."""
+    return Rotation.from_quat(quat_from_matrix(R))
+
+
+def chordal_mean_quat(q: ArrayLike, iterations: int = 8) -> FloatArray:
+    """The chordal L2 mean of unit quaternions (N, 4): the top eigenvector of ``sum q q^T``.
+
+    Power iteration from the sign-aligned average instead of LAPACK's ``eigh``: the quaternions of
+    a calibration cluster within a few degrees, so the second eigenvalue is tiny against the first
+    and a fixed number of iterations reaches the eigenvector to rounding, in a fixed order."""
+    Q = np.asarray(q, dtype=np.float64).reshape(-1, 4)
+    signs = [1.0 if _dot4(row, Q[0]) >= 0.0 else -1.0 for row in Q]
+    Q = Q * np.asarray(signs)[:, None]
+    K = np.zeros((4, 4))
+    for row in Q:  # frames added in order
+        K += row[:, None] * row[None, :]
+    v = Q[0].copy()
+    for row in Q[1:]:
+        v += row
+    v = _normalised(v)
+    for _ in range(int(iterations)):
+        v = _normalised(matmul(K, v))
+    return v
+
+
+def _dot4(a: FloatArray, b: FloatArray) -> float:
+    return math.fsum(float(x) * float(y) for x, y in zip(a, b, strict=True))
