@@ -2,10 +2,13 @@
 
 Measured on the embedded default's five calibration sessions (issue 26: ``press_stapler-c00.json``
 came out one byte longer on an AMD Zen 4 machine): the OpenCV half of the calibration (ChArUco
-detection, IPPE + LM PnP, Rodrigues, projectPoints) gave the same bits under every CPU-feature
-limit OpenCV honours (``OPENCV_CPU_DISABLE`` down to its SSE3 baseline), with 1, 2 or 8 OpenCV
-threads, with IPP off or capped (``OPENCV_IPP``), and with NumPy's SIMD dispatch off
-(``NPY_DISABLE_CPU_FEATURES``). Only the OpenBLAS kernel changed them: ``OPENBLAS_CORETYPE=Haswell``
+detection, IPPE + LM PnP, Rodrigues, projectPoints) gave the same bits with its AVX-512 dispatch
+off (``OPENCV_CPU_DISABLE=AVX512F,AVX512-COMMON,AVX512-SKX,AVX512-CLX``: an AVX2 machine), with 1,
+2 or 8 OpenCV threads, with IPP off or capped (``OPENCV_IPP``), and with NumPy's SIMD dispatch off
+(``NPY_DISABLE_CPU_FEATURES``). OpenCV's AVX2 dispatch off as well (an SSE-only machine, or
+``cv2.setUseOptimized(False)``) moves the ChArUco corners by up to 2e-6 px: AVX2 with FMA stays the
+minimum, as for torch (:mod:`motiontrans.policy.kernels`), and no OpenCV switch is pinned. Only
+the OpenBLAS kernel changed the bits on AVX2 machines: ``OPENBLAS_CORETYPE=Haswell``
 (or ``Zen``) instead of this machine's SkylakeX made ``press_stapler-c00.json`` 2,136 -> 2,137 bytes
 (``vr_to_camera``, ``spread_deg``, ``chain_reprojection_error_px``; up to 4e-12 apart), exactly the
 report, and ``Prescott`` changed all five files. OpenBLAS picks its kernels from the CPU at run
