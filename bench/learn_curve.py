@@ -94,6 +94,43 @@ def plot(curve: list[dict], path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def plot_candidates(runs: dict[str, list[dict]], path: Path) -> None:
+    """Mean robot SR against training wall time (solid) and CPU time (dotted), one colour per
+    candidate run (``{label: curve}``), evaluated snapshots only."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for (label, curve), colour in zip(runs.items(), colours, strict=False):  # up to 10 runs
+        done = [c for c in curve if "robot_sr" in c]
+        sr = [c["robot_sr"] for c in done]
+        ax.plot([c["train_s"] / 60 for c in done], sr, "-o", color=colour, label=f"{label} (wall)")
+        ax.plot(
+            [c["train_cpu_s"] / 60 for c in done], sr, ":", color=colour, alpha=0.6, label=f"{label} (CPU)"
+        )
+        for c in done:
+            ax.annotate(
+                f"{c['step']}",
+                (c["train_s"] / 60, c["robot_sr"]),
+                fontsize=6,
+                xytext=(2, 3),
+                textcoords="offset points",
+            )
+    ax.axhline(0.8, color="grey", ls="--", lw=1)
+    ax.axvline(60, color="grey", ls=":", lw=1)
+    ax.set_xlabel("training time (min; 2 shared CPU cores, one torch thread)")
+    ax.set_ylabel("mean robot SR, held-out arrangements")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_title("learn preset candidates (labels: training step)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def read_evaluation(entry: dict, out: Path) -> None:
     """The SR and Score per task of a finished evaluation folder into a curve entry."""
     metrics_file = out / "metrics.json"
@@ -125,16 +162,31 @@ def main() -> None:
     parser.add_argument("--params", type=Path, default=Path("params.yaml"))
     parser.add_argument("--dataset", type=Path, default=Path("data/dataset"))
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--every", type=int, required=True, help="snapshot every this many steps")
+    parser.add_argument("--every", type=int, default=0, help="snapshot every this many steps")
     parser.add_argument("--title", default="")
     parser.add_argument(
         "--replot", action="store_true", help="only collect the finished evaluations into curve.json/png"
     )
+    parser.add_argument(
+        "--compare",
+        nargs="+",
+        metavar="LABEL=CURVE_JSON",
+        help="only plot these runs' curve.json files together into --out (a .png path)",
+    )
     args = parser.parse_args()
+    if args.compare:
+        runs = {}
+        for item in args.compare:
+            label, _, file = item.partition("=")
+            runs[label] = json.loads(Path(file).read_text())
+        plot_candidates(runs, args.out)
+        return
     if args.replot:
         replot(args.out, args.title or args.out.name)
         return
 
+    if args.every <= 0:
+        parser.error("--every is required (a positive step count) to train")
     config = load_params(args.params, "train", TrainConfig, shared=("policy",))
     loader = load_params(args.params, "loader", LoaderConfig, shared=("chunking",))
     prepare = load_params(args.params, "prepare", PrepareConfig)
