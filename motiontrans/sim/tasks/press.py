@@ -143,42 +143,6 @@ LAPTOP_RUBRIC = (
 )
 
 
-def _laptop_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
-    """Reach over the open lid's top edge, pull/push it down towards the keyboard, let go (the
-    kinematic replay moves the lid as planned)."""
-    place = arr.placements["laptop"]
-    start = start_waypoint(style, rng)
-    hinge = world_point(place, (0.11, 0.0, 0.016))
-    forward = place.matrix()[:3, 0]  # laptop +x: from the user towards the hinge
-    lid_len = 0.22
-    yaw = math.atan2(forward[1], forward[0]) + style.yaw_bias * 0.5
-    R_flat = grasp_rotation(yaw, 0.25)
-    angles = (P.LAPTOP_OPEN_ANGLE, 1.2, 0.6, 0.0)
-    wps: list[Waypoint] = []
-    prev = start.T_world_frame[:3, 3]
-    for k, angle in enumerate(angles):
-        # the lid's free edge (where the palm pushes) at this lid angle, slightly above it
-        edge = hinge + lid_len * (-math.cos(angle) * forward + math.sin(angle) * np.array([0.0, 0.0, 1.0]))
-        p = edge + np.array([0.0, 0.0, 0.03]) - 0.02 * forward
-        if k == 0:
-            p = p - 0.05 * forward + np.array([0.0, 0.0, 0.01])
-            wps.append(
-                Waypoint(
-                    pose(R_flat, p), HandPose("flat", 0.3), travel_time(prev, p, style.speed, 1.4), "approach"
-                )
-            )
-        else:
-            wps.append(
-                Waypoint(
-                    pose(R_flat, p), HandPose("flat", 0.3), 0.8, f"close{k}", joints={"laptop_hinge": angle}
-                )
-            )
-        prev = p
-    up = prev + np.array([0.0, 0.0, 0.08])
-    wps.append(Waypoint(pose(R_flat, up), OPEN, 0.9, "retreat", hold=0.3))
-    return Plan(start, tuple(wps))
-
-
 LID_LENGTH = 0.22  # hinge to the lid's free edge (props.laptop)
 # The lid leans back past vertical (and creeps open towards its 1.9 rad stop before the hand gets
 # there), and its hinge friction (0.25 N m) outweighs the lid's gravity torque (at most 0.23 N m):
@@ -243,6 +207,67 @@ def _laptop_plan_robot(task: Task, arr: Arrangement, rng: np.random.Generator, s
                 flat,
                 0.7,
                 f"close{k}",
+                frame="tip",
+                hold=0.3 if closed else 0.0,
+                joints={"laptop_hinge": float(angle)},
+            )
+        )
+    up = wps[-1].T_world_frame[:3, 3] + np.array([-0.03, 0.0, 0.08])
+    wps.append(Waypoint(pose(R_press, up), OPEN, 0.9, "retreat", frame="tip", hold=0.3))
+    return Plan(start, tuple(wps))
+
+
+# A person closes the lid the way the robot does, only where they see it: the lid stands at its
+# opening angle in their (kinematic) world. Fingers over its top edge pull it towards them; past
+# the upright they let go and push its back down with the fingertips until it shuts, their pads
+# pressing a few millimetres into the closed lid.
+_PERSON_HOOK_BELOW_EDGE = 0.015  # grasp centre this far below the lid's top edge, along the lid
+_PERSON_HOOK_BEHIND = 0.004  # ... in the lid's mid-plane: the edge sits inside the curled fingers
+_PERSON_TIP_OUT = 0.013  # index tip above the lid's hinge plane on its back: 8 mm lid + 5 mm pad
+_PERSON_PAD_PRESS = 0.004  # the pads' squeeze against the shut lid
+
+
+def _laptop_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """Hook the open lid's top edge from above with curled fingers and pull it towards oneself,
+    let go, put the fingertips on the lid's back and push it down flat (the kinematic replay moves
+    the lid as planned; the hand stays on the lid throughout, where a real hand touches it)."""
+    hinge, forward = _lid_frame(arr.placements["laptop"])
+    start = start_waypoint(style, rng)
+    yaw = math.atan2(forward[1], forward[0]) + style.yaw_bias * 0.5
+    R_hook = grasp_rotation(yaw, 0.2 + rng.normal(0.0, 0.03))  # palm down, fingers over the lid
+    open_hand, hook = HandPose("open", 0.3), HandPose("grasp", 0.55)
+    open_angle = P.LAPTOP_OPEN_ANGLE
+    along = LID_LENGTH - _PERSON_HOOK_BELOW_EDGE
+    edge = _lid_point(hinge, forward, open_angle, along, _PERSON_HOOK_BEHIND)
+    over = edge + np.array([0.0, 0.0, 0.05])
+    wps = [
+        Waypoint(
+            pose(R_hook, over),
+            open_hand,
+            travel_time(start.T_world_frame[:3, 3], over, style.speed, 1.4),
+            "approach",
+        ),
+        Waypoint(pose(R_hook, edge), open_hand, travel_time(over, edge, style.slow_speed, 0.8), "reach_edge"),
+        Waypoint(pose(R_hook, edge), hook, 0.6, "curl", hold=0.1),
+    ]
+    for k, angle in enumerate(np.linspace(open_angle, _HOOK_TO_ANGLE, 4)[1:]):
+        p = _lid_point(hinge, forward, float(angle), along, _PERSON_HOOK_BEHIND)
+        wps.append(Waypoint(pose(R_hook, p), hook, 0.7, f"draw{k}", joints={"laptop_hinge": float(angle)}))
+    wps.append(Waypoint(wps[-1].T_world_frame, OPEN, 0.5, "release_edge"))
+    R_press = grasp_rotation(yaw, 0.6 + rng.normal(0.0, 0.03))
+    flat = HandPose("flat", 0.2)
+    lifted = _lid_point(hinge, forward, _HOOK_TO_ANGLE, _PRESS_RADIUS, _PERSON_TIP_OUT + 0.05)
+    wps.append(Waypoint(pose(R_press, lifted), flat, 0.9, "onto_back", frame="tip"))
+    for k, angle in enumerate(np.linspace(_HOOK_TO_ANGLE, 0.0, 4)):
+        closed = k == 3
+        out = _PERSON_TIP_OUT - (_PERSON_PAD_PRESS if closed else 0.0)
+        p = _lid_point(hinge, forward, float(angle), _PRESS_RADIUS, out)
+        wps.append(
+            Waypoint(
+                pose(R_press, p),
+                flat,
+                0.7,
+                f"push{k}",
                 frame="tip",
                 hold=0.3 if closed else 0.0,
                 joints={"laptop_hinge": float(angle)},
