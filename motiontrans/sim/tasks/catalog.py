@@ -53,7 +53,6 @@ from motiontrans.sim.tasks.press import (
     PRESS_RUBRIC_MOUSE,
     PRESS_RUBRIC_STAPLER,
     STAPLER_OPEN,
-    STAPLER_PRESS_POINT,
     STAPLER_STAGES,
     dice_plan,
     dice_stages,
@@ -62,6 +61,7 @@ from motiontrans.sim.tasks.press import (
     laptop_stages,
     laptop_success,
     press_plan,
+    stapler_plan,
 )
 from motiontrans.sim.tasks.push import (
     FLIP_RUBRIC,
@@ -167,7 +167,7 @@ register(
         props=(P.stapler(),),
         rubric=PRESS_RUBRIC_STAPLER,
         arrange=single_prop_arrange("stapler", 0.1, WORK_X, (-0.12, 0.15), (-0.5, 0.5)),
-        plan=press_plan("stapler", STAPLER_PRESS_POINT, 0.03, "stapler_hinge", 0.02, STAPLER_OPEN),
+        plan=stapler_plan,
         stages=STAPLER_STAGES,
         success=success_when(STAPLER_STAGES, "press_down"),
         initial_joints={"stapler_hinge": STAPLER_OPEN},

@@ -122,6 +122,68 @@ STAPLER_OPEN = 0.28  # rest angle of the stapler arm under its spring (rad)
 STAPLER_PRESS_POINT = (-0.045, 0.0, 0.077)
 
 
+_STAPLER_HINGE = (0.065, 0.0, 0.024)  # the arm's hinge (stapler frame; props.stapler)
+_STAPLER_SHUT = 0.0  # the arm's lower joint limit: shut on the base
+_STAPLER_PAD_PRESS = 0.004  # the fingertip pad's squeeze against the shut arm
+
+
+def _stapler_tip_at(place: Placement, angle: float, squeeze: float = 0.0) -> FloatArray:
+    """World point of the fingertip riding on the arm's press point with the arm at ``angle``: the
+    press point is fixed to the arm and turns with it round the hinge (``squeeze``: pad compression,
+    straight down)."""
+    hinge = np.array(_STAPLER_HINGE)
+    d = np.array(STAPLER_PRESS_POINT) - hinge
+    turn = Rotation.from_euler("y", angle - STAPLER_OPEN).as_matrix()
+    return world_point(place, hinge + turn @ d) - np.array([0.0, 0.0, squeeze])
+
+
+def _stapler_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """Point with the index finger, touch the open arm's top near its free end and push it down
+    until it shuts, the fingertip staying on the arm as it turns round its hinge (the pad squeezes
+    a little at the bottom), then let it spring back and come up (the kinematic replay moves the
+    arm as planned)."""
+    place = arr.placements["stapler"]
+    start = start_waypoint(style, rng)
+    target = world_point(place, STAPLER_PRESS_POINT)
+    R = grasp_rotation(style.yaw_bias + rng.normal(0.0, 0.05), style.press_pitch + rng.normal(0.0, 0.03))
+    point = HandPose("point", 1.0)
+    above = target + np.array([0.0, 0.0, 0.07])
+    touch = target + np.array([0.0, 0.0, 0.002])
+    half = 0.5 * (STAPLER_OPEN + _STAPLER_SHUT)
+    wps = (
+        *approach_and_touch(R, start, above, touch, point, style),
+        Waypoint(
+            pose(R, _stapler_tip_at(place, half)),
+            point,
+            0.4,
+            "press0",
+            frame="tip",
+            joints={"stapler_hinge": half},
+        ),
+        Waypoint(
+            pose(R, _stapler_tip_at(place, _STAPLER_SHUT, _STAPLER_PAD_PRESS)),
+            point,
+            0.4,
+            "press",
+            frame="tip",
+            hold=0.4,
+            joints={"stapler_hinge": _STAPLER_SHUT},
+        ),
+        Waypoint(pose(R, above), point, 0.9, "release", frame="tip", joints={"stapler_hinge": STAPLER_OPEN}),
+        Waypoint(pose(R, above + np.array([-0.06, 0.0, 0.05])), OPEN, 1.0, "retreat", frame="tip", hold=0.3),
+    )
+    return Plan(start, wps)
+
+
+# The robot's scripted press (SR 1.00 in physics) stays the straight-down one.
+stapler_plan = per_embodiment(
+    {
+        "human": _stapler_plan_person,
+        "robot": press_plan("stapler", STAPLER_PRESS_POINT, 0.03, "stapler_hinge", 0.02, STAPLER_OPEN),
+    }
+)
+
+
 def _stapler_pressed(angle: float) -> bool:
     return angle <= 0.08
 
