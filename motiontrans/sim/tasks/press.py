@@ -122,6 +122,68 @@ STAPLER_OPEN = 0.28  # rest angle of the stapler arm under its spring (rad)
 STAPLER_PRESS_POINT = (-0.045, 0.0, 0.077)
 
 
+_STAPLER_HINGE = (0.065, 0.0, 0.024)  # the arm's hinge (stapler frame; props.stapler)
+_STAPLER_SHUT = 0.0  # the arm's lower joint limit: shut on the base
+_STAPLER_PAD_PRESS = 0.004  # the fingertip pad's squeeze against the shut arm
+
+
+def _stapler_tip_at(place: Placement, angle: float, squeeze: float = 0.0) -> FloatArray:
+    """World point of the fingertip riding on the arm's press point with the arm at ``angle``: the
+    press point is fixed to the arm and turns with it round the hinge (``squeeze``: pad compression,
+    straight down)."""
+    hinge = np.array(_STAPLER_HINGE)
+    d = np.array(STAPLER_PRESS_POINT) - hinge
+    turn = Rotation.from_euler("y", angle - STAPLER_OPEN).as_matrix()
+    return world_point(place, hinge + turn @ d) - np.array([0.0, 0.0, squeeze])
+
+
+def _stapler_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """Point with the index finger, touch the open arm's top near its free end and push it down
+    until it shuts, the fingertip staying on the arm as it turns round its hinge (the pad squeezes
+    a little at the bottom), then let it spring back and come up (the kinematic replay moves the
+    arm as planned)."""
+    place = arr.placements["stapler"]
+    start = start_waypoint(style, rng)
+    target = world_point(place, STAPLER_PRESS_POINT)
+    R = grasp_rotation(style.yaw_bias + rng.normal(0.0, 0.05), style.press_pitch + rng.normal(0.0, 0.03))
+    point = HandPose("point", 1.0)
+    above = target + np.array([0.0, 0.0, 0.07])
+    touch = target + np.array([0.0, 0.0, 0.002])
+    half = 0.5 * (STAPLER_OPEN + _STAPLER_SHUT)
+    wps = (
+        *approach_and_touch(R, start, above, touch, point, style),
+        Waypoint(
+            pose(R, _stapler_tip_at(place, half)),
+            point,
+            0.4,
+            "press0",
+            frame="tip",
+            joints={"stapler_hinge": half},
+        ),
+        Waypoint(
+            pose(R, _stapler_tip_at(place, _STAPLER_SHUT, _STAPLER_PAD_PRESS)),
+            point,
+            0.4,
+            "press",
+            frame="tip",
+            hold=0.4,
+            joints={"stapler_hinge": _STAPLER_SHUT},
+        ),
+        Waypoint(pose(R, above), point, 0.9, "release", frame="tip", joints={"stapler_hinge": STAPLER_OPEN}),
+        Waypoint(pose(R, above + np.array([-0.06, 0.0, 0.05])), OPEN, 1.0, "retreat", frame="tip", hold=0.3),
+    )
+    return Plan(start, wps)
+
+
+# The robot's scripted press (SR 1.00 in physics) stays the straight-down one.
+stapler_plan = per_embodiment(
+    {
+        "human": _stapler_plan_person,
+        "robot": press_plan("stapler", STAPLER_PRESS_POINT, 0.03, "stapler_hinge", 0.02, STAPLER_OPEN),
+    }
+)
+
+
 def _stapler_pressed(angle: float) -> bool:
     return angle <= 0.08
 
@@ -141,42 +203,6 @@ LAPTOP_RUBRIC = (
     Stage("lt15", 2, "press finish < 15 degrees"),
     Stage("closed", 2, "press finish = 0 degrees"),
 )
-
-
-def _laptop_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
-    """Reach over the open lid's top edge, pull/push it down towards the keyboard, let go (the
-    kinematic replay moves the lid as planned)."""
-    place = arr.placements["laptop"]
-    start = start_waypoint(style, rng)
-    hinge = world_point(place, (0.11, 0.0, 0.016))
-    forward = place.matrix()[:3, 0]  # laptop +x: from the user towards the hinge
-    lid_len = 0.22
-    yaw = math.atan2(forward[1], forward[0]) + style.yaw_bias * 0.5
-    R_flat = grasp_rotation(yaw, 0.25)
-    angles = (P.LAPTOP_OPEN_ANGLE, 1.2, 0.6, 0.0)
-    wps: list[Waypoint] = []
-    prev = start.T_world_frame[:3, 3]
-    for k, angle in enumerate(angles):
-        # the lid's free edge (where the palm pushes) at this lid angle, slightly above it
-        edge = hinge + lid_len * (-math.cos(angle) * forward + math.sin(angle) * np.array([0.0, 0.0, 1.0]))
-        p = edge + np.array([0.0, 0.0, 0.03]) - 0.02 * forward
-        if k == 0:
-            p = p - 0.05 * forward + np.array([0.0, 0.0, 0.01])
-            wps.append(
-                Waypoint(
-                    pose(R_flat, p), HandPose("flat", 0.3), travel_time(prev, p, style.speed, 1.4), "approach"
-                )
-            )
-        else:
-            wps.append(
-                Waypoint(
-                    pose(R_flat, p), HandPose("flat", 0.3), 0.8, f"close{k}", joints={"laptop_hinge": angle}
-                )
-            )
-        prev = p
-    up = prev + np.array([0.0, 0.0, 0.08])
-    wps.append(Waypoint(pose(R_flat, up), OPEN, 0.9, "retreat", hold=0.3))
-    return Plan(start, tuple(wps))
 
 
 LID_LENGTH = 0.22  # hinge to the lid's free edge (props.laptop)
@@ -243,6 +269,67 @@ def _laptop_plan_robot(task: Task, arr: Arrangement, rng: np.random.Generator, s
                 flat,
                 0.7,
                 f"close{k}",
+                frame="tip",
+                hold=0.3 if closed else 0.0,
+                joints={"laptop_hinge": float(angle)},
+            )
+        )
+    up = wps[-1].T_world_frame[:3, 3] + np.array([-0.03, 0.0, 0.08])
+    wps.append(Waypoint(pose(R_press, up), OPEN, 0.9, "retreat", frame="tip", hold=0.3))
+    return Plan(start, tuple(wps))
+
+
+# A person closes the lid the way the robot does, only where they see it: the lid stands at its
+# opening angle in their (kinematic) world. Fingers over its top edge pull it towards them; past
+# the upright they let go and push its back down with the fingertips until it shuts, their pads
+# pressing a few millimetres into the closed lid.
+_PERSON_HOOK_BELOW_EDGE = 0.015  # grasp centre this far below the lid's top edge, along the lid
+_PERSON_HOOK_BEHIND = 0.004  # ... in the lid's mid-plane: the edge sits inside the curled fingers
+_PERSON_TIP_OUT = 0.013  # index tip above the lid's hinge plane on its back: 8 mm lid + 5 mm pad
+_PERSON_PAD_PRESS = 0.004  # the pads' squeeze against the shut lid
+
+
+def _laptop_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """Hook the open lid's top edge from above with curled fingers and pull it towards oneself,
+    let go, put the fingertips on the lid's back and push it down flat (the kinematic replay moves
+    the lid as planned; the hand stays on the lid throughout, where a real hand touches it)."""
+    hinge, forward = _lid_frame(arr.placements["laptop"])
+    start = start_waypoint(style, rng)
+    yaw = math.atan2(forward[1], forward[0]) + style.yaw_bias * 0.5
+    R_hook = grasp_rotation(yaw, 0.2 + rng.normal(0.0, 0.03))  # palm down, fingers over the lid
+    open_hand, hook = HandPose("open", 0.3), HandPose("grasp", 0.55)
+    open_angle = P.LAPTOP_OPEN_ANGLE
+    along = LID_LENGTH - _PERSON_HOOK_BELOW_EDGE
+    edge = _lid_point(hinge, forward, open_angle, along, _PERSON_HOOK_BEHIND)
+    over = edge + np.array([0.0, 0.0, 0.05])
+    wps = [
+        Waypoint(
+            pose(R_hook, over),
+            open_hand,
+            travel_time(start.T_world_frame[:3, 3], over, style.speed, 1.4),
+            "approach",
+        ),
+        Waypoint(pose(R_hook, edge), open_hand, travel_time(over, edge, style.slow_speed, 0.8), "reach_edge"),
+        Waypoint(pose(R_hook, edge), hook, 0.6, "curl", hold=0.1),
+    ]
+    for k, angle in enumerate(np.linspace(open_angle, _HOOK_TO_ANGLE, 4)[1:]):
+        p = _lid_point(hinge, forward, float(angle), along, _PERSON_HOOK_BEHIND)
+        wps.append(Waypoint(pose(R_hook, p), hook, 0.7, f"draw{k}", joints={"laptop_hinge": float(angle)}))
+    wps.append(Waypoint(wps[-1].T_world_frame, OPEN, 0.5, "release_edge"))
+    R_press = grasp_rotation(yaw, 0.6 + rng.normal(0.0, 0.03))
+    flat = HandPose("flat", 0.2)
+    lifted = _lid_point(hinge, forward, _HOOK_TO_ANGLE, _PRESS_RADIUS, _PERSON_TIP_OUT + 0.05)
+    wps.append(Waypoint(pose(R_press, lifted), flat, 0.9, "onto_back", frame="tip"))
+    for k, angle in enumerate(np.linspace(_HOOK_TO_ANGLE, 0.0, 4)):
+        closed = k == 3
+        out = _PERSON_TIP_OUT - (_PERSON_PAD_PRESS if closed else 0.0)
+        p = _lid_point(hinge, forward, float(angle), _PRESS_RADIUS, out)
+        wps.append(
+            Waypoint(
+                pose(R_press, p),
+                flat,
+                0.7,
+                f"push{k}",
                 frame="tip",
                 hold=0.3 if closed else 0.0,
                 joints={"laptop_hinge": float(angle)},
