@@ -34,36 +34,9 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from motiontrans.geometry import FloatArray
-from motiontrans.robots.portable import compose, matmul, norm
+from motiontrans.robots.portable import compose, matmul, norm, quat_from_matrix
 
 __all__ = ["chordal_mean_quat", "compose", "matmul", "norm", "quat_from_matrix", "rotation_from_matrix"]
-
-
-def quat_from_matrix(R: ArrayLike) -> FloatArray:
-    """Unit xyzw quaternion(s) (..., 4) of rotation matrices (..., 3, 3), element-wise.
-
-    Markley's method (the one scipy uses for an orthogonal matrix): the largest of the four
-    quaternion components is taken from the diagonal, the other three from sums and differences
-    of the off-diagonal pairs, then normalised. A matrix a few ulps off orthogonal gives the
-    rotation those ulps away, without the SVD that scipy's ``from_matrix`` would run on it."""
-    M = np.asarray(R, dtype=np.float64)
-    if M.shape[-2:] != (3, 3):
-        raise ValueError(f"quat_from_matrix: expected (..., 3, 3), got {M.shape}")
-    m = [[M[..., i, j] for j in range(3)] for i in range(3)]
-    trace = m[0][0] + m[1][1] + m[2][2]
-    choice = np.argmax(np.stack([m[0][0], m[1][1], m[2][2], trace], axis=-1), axis=-1)
-    candidates = [
-        [1.0 - trace + 2.0 * m[0][0], m[1][0] + m[0][1], m[2][0] + m[0][2], m[2][1] - m[1][2]],
-        [m[0][1] + m[1][0], 1.0 - trace + 2.0 * m[1][1], m[2][1] + m[1][2], m[0][2] - m[2][0]],
-        [m[0][2] + m[2][0], m[1][2] + m[2][1], 1.0 - trace + 2.0 * m[2][2], m[1][0] - m[0][1]],
-        [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1.0 + trace],
-    ]
-    q = np.zeros((*M.shape[:-2], 4))
-    for c, values in enumerate(candidates):
-        pick = choice == c
-        for k in range(4):
-            q[..., k] = np.where(pick, values[k], q[..., k])
-    return _normalised(q)
 
 
 def _normalised(q: FloatArray) -> FloatArray:

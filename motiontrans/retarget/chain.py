@@ -29,6 +29,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from motiontrans.geometry import FloatArray
+from motiontrans.robots.portable import SparseRows, matmul
 
 
 def _skew(a: FloatArray) -> FloatArray:
@@ -109,14 +110,14 @@ class HandChain:
             R0 = np.asarray(model.jointPlacements[i].rotation)
             t0 = np.asarray(model.jointPlacements[i].translation)
             K = _skew(axis)
-            A, B, C = R0, R0 @ K, R0 @ K @ K
+            A, B, C = R0, matmul(R0, K), matmul(matmul(R0, K), K)  # portable: constants too
             has_children = i in parents[1:]
             attached = tuple(k for k, j in enumerate(frame_joint) if j == i)
             rows = [A.T, B.T, C.T] if has_children else []
-            rows += [t0[None], (R0 @ axis)[None]]
+            rows += [t0[None], matmul(R0, axis)[None]]
             for k in attached:
                 f = frame_offset[k]
-                rows += [(A @ f)[None], (B @ f)[None], (C @ f)[None]]
+                rows += [matmul(A, f)[None], matmul(B, f)[None], matmul(C, f)[None]]
             self._joints.append(
                 _Joint(
                     i,
@@ -148,6 +149,7 @@ class HandChain:
         for e, (k, j) in enumerate(entries):
             scatter[k * nq + by_id[j].q_index, e] += by_id[j].scaling
         self._scatter = scatter
+        self._scatter_rows = SparseRows(scatter)  # fixed-order sums: dense `@` is CPU-dependent dgemm
         self._entry_frame = np.array([k for k, _ in entries], dtype=np.intp)
         self._entry_slot = np.array([self._slot[j] for _, j in entries], dtype=np.intp)
         self._n_entries = E
@@ -178,6 +180,7 @@ class HandChain:
         self._e2_axis = np.array(e2_axis, dtype=np.intp)
         self._e2_col = np.array(e2_col, dtype=np.intp)
         self._scatter2 = np.array(scatter2).T.reshape(nq * nq, -1)
+        self._scatter2_rows = SparseRows(self._scatter2)
 
     # ------------------------------------------------------------------------------------------
 
@@ -200,7 +203,10 @@ class HandChain:
                 X = j.G[:, :, None]  # the root's rotation is the identity: rows are constants
                 par_origin = 0.0
             else:
-                X = (j.G @ rot[j.parent]).reshape(len(j.G), 3, N)
+                # G (rows, 3) times the parent's rotation (3, 3N): three element-wise products
+                # added in order, not `@` (OpenBLAS's dgemm kernel, and so the bits, follow the CPU)
+                Rp = rot[j.parent]
+                X = (j.G[:, 0:1] * Rp[0] + j.G[:, 1:2] * Rp[1] + j.G[:, 2:3] * Rp[2]).reshape(len(j.G), 3, N)
                 par_origin = origins[self._slot[j.parent]]
             r = 0
             if j.has_children:
@@ -217,7 +223,7 @@ class HandChain:
         w = axes[self._entry_slot]  # (E, 3, N)
         d = pos[self._entry_frame] - origins[self._entry_slot]
         cols = _cross(w, d)
-        J = (self._scatter @ cols.reshape(self._n_entries, 3 * N)).reshape(F, self.nq, 3, N)
+        J = (self._scatter_rows @ cols.reshape(self._n_entries, 3 * N)).reshape(F, self.nq, 3, N)
         return Kinematics(pos, origins, axes, cols, J)
 
     def second_order(self, kin: Kinematics, weights: FloatArray) -> FloatArray:
@@ -226,7 +232,7 @@ class HandChain:
         N = kin.pos.shape[2]
         X = _cross(kin.axes[self._e2_axis], kin.cols[self._e2_col])  # (E2, 3, N)
         S = np.einsum("ekn,ekn->en", X, weights[self._e2_frame])
-        return (self._scatter2 @ S).reshape(self.nq, self.nq, N)
+        return (self._scatter2_rows @ S).reshape(self.nq, self.nq, N)
 
     def positions_soa(self, Qt: FloatArray) -> FloatArray:
         """(F, 3, N) frame positions for joint values Qt (nq, N)."""

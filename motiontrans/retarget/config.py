@@ -16,6 +16,7 @@ import numpy as np
 
 from motiontrans.config import added_field
 from motiontrans.geometry import FloatArray
+from motiontrans.robots.portable import norm
 from motiontrans.workspace import ROBOT_BASE_POS, WORKSPACE_CENTER
 
 
@@ -114,11 +115,11 @@ def look_at_base_camera(eye: tuple[float, float, float], target: tuple[float, fl
     """T_base_camera (OpenCV optical: x right, y down, z forward) looking from eye at target, z up."""
     e, t = np.asarray(eye, dtype=np.float64), np.asarray(target, dtype=np.float64)
     z = t - e
-    z /= np.linalg.norm(z)
+    z /= norm(z)  # portable: np.linalg.norm of a vector is OpenBLAS's ddot
     x = np.cross(z, np.array([0.0, 0.0, 1.0]))
-    if np.linalg.norm(x) < 1e-9:
+    if norm(x) < 1e-9:
         raise ValueError("nominal camera looks straight up or down; give a tilted target")
-    x /= np.linalg.norm(x)
+    x /= norm(x)
     y = np.cross(z, x)
     T = np.eye(4)
     T[:3, :3] = np.stack([x, y, z], axis=1)

@@ -26,11 +26,12 @@ from numpy.typing import ArrayLike
 from motiontrans.geometry import FloatArray, invert, transform_points
 from motiontrans.human.keypoints import as_mano, stabilised_wrist_frame
 from motiontrans.robots import params as P
+from motiontrans.robots.portable import matmul
 
 
 def world_to_camera(vr_to_camera: ArrayLike, T_world_headset: ArrayLike) -> FloatArray:
     """T_camera_world(t) (N, 4, 4) = vr_to_camera @ inv(T_world_headset(t))."""
-    return np.asarray(vr_to_camera, dtype=np.float64) @ invert(T_world_headset)
+    return matmul(vr_to_camera, invert(T_world_headset))  # not `@`: dgemm's bits depend on the CPU
 
 
 def hand_base_from_keypoints(keypoints_camera: ArrayLike, alignment: ArrayLike | None = None) -> FloatArray:
@@ -41,7 +42,7 @@ def hand_base_from_keypoints(keypoints_camera: ArrayLike, alignment: ArrayLike |
         return T
     T_align = np.eye(4)
     T_align[:3, :3] = np.asarray(alignment, dtype=np.float64)
-    return T @ T_align
+    return matmul(T, T_align)
 
 
 def keypoints_in_hand_base(keypoints_camera: ArrayLike, T_camera_handbase: ArrayLike) -> FloatArray:
@@ -66,7 +67,5 @@ def human_hand_in_camera(
 def robot_hand_base_in_camera(T_base_flange: ArrayLike, T_base_camera: ArrayLike) -> FloatArray:
     """T_camera_handbase (N, 4, 4) of a robot session: flange from the base into the camera frame
     through the recorded extrinsic, then the flange -> hand base mounting."""
-    T_camera_flange = invert(np.asarray(T_base_camera, dtype=np.float64)) @ np.asarray(
-        T_base_flange, dtype=np.float64
-    )
+    T_camera_flange = matmul(invert(np.asarray(T_base_camera, dtype=np.float64)), T_base_flange)
     return P.hand_base_from_flange(T_camera_flange)

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from motiontrans.geometry import FloatArray
+from motiontrans.robots.portable import matmul
 
 # The centre of the avatar's power grasp (what a demonstrator centres on an object) in the robot
 # hand base frame put on its wrist (x palm normal, y index side, z fingers), for the reference
@@ -57,5 +58,5 @@ def grasp_centre_offset(keypoints: ArrayLike, share: float = 1.0) -> FloatArray:
 def shifted(T_camera_handbase: ArrayLike, offset: ArrayLike) -> FloatArray:
     """Hand base poses (N, 4, 4) moved by ``offset`` (3,) along their own axes."""
     T = np.array(T_camera_handbase, dtype=np.float64)
-    T[..., :3, 3] += T[..., :3, :3] @ np.asarray(offset, dtype=np.float64)
+    T[..., :3, 3] += matmul(T[..., :3, :3], np.asarray(offset, dtype=np.float64))  # no BLAS gemv
     return T

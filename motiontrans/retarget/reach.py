@@ -18,6 +18,7 @@ from motiontrans.geometry import FloatArray
 from motiontrans.retarget.config import ReachabilityConfig
 from motiontrans.robots import params as P
 from motiontrans.robots.kinematics import FrankaKinematics
+from motiontrans.robots.portable import matmul
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,7 @@ def check_reachability(
     """IK for every frame's hand base pose (N, 4, 4) in the camera frame."""
     config = config or ReachabilityConfig()
     T_cam = np.asarray(T_camera_handbase, dtype=np.float64)
-    targets = np.asarray(T_base_camera, dtype=np.float64) @ T_cam
+    targets = matmul(T_base_camera, T_cam)  # not `@` (dgemm: CPU-dependent bits)
     kin = kinematics or FrankaKinematics()
     N = len(targets)
     ok = np.zeros(N, dtype=bool)

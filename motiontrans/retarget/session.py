@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 
 from motiontrans.config import to_mapping
 from motiontrans.errors import SessionError
-from motiontrans.geometry import FloatArray, matrix_to_pos_quat, pose_matrix
+from motiontrans.geometry import FloatArray, pose_matrix
 from motiontrans.interim import (
     HAND_JOINT_ORDER,
     HUMAN_FRAMES_SCHEMA,
@@ -40,6 +40,7 @@ from motiontrans.retarget.retargeter import HandRetargeter
 from motiontrans.robots import params as P
 from motiontrans.robots.hand_units import model_q_from_hardware_rad
 from motiontrans.robots.kinematics import FrankaKinematics
+from motiontrans.robots.portable import dot, quat_from_matrix
 
 RETARGET_FACTS_FORMAT = "motiontrans.retarget.facts"
 
@@ -135,7 +136,7 @@ def _continuous_quaternions(quat: FloatArray) -> FloatArray:
     """Flip signs so that consecutive quaternions have a positive dot product (same rotations)."""
     q = quat.copy()
     for t in range(1, len(q)):
-        if np.dot(q[t], q[t - 1]) < 0:
+        if dot(q[t], q[t - 1]) < 0:
             q[t] = -q[t]
     return q
 
@@ -152,7 +153,8 @@ def trajectory_table(
     T = np.asarray(T_camera_handbase, dtype=np.float64)
     N = len(T)
     if N:
-        pos, quat = matrix_to_pos_quat(T)
+        # element-wise Markley (scipy's from_matrix runs a LAPACK SVD on a matrix ulps off orthogonal)
+        pos, quat = T[:, :3, 3].copy(), quat_from_matrix(T[:, :3, :3])
         quat = _continuous_quaternions(quat)
     else:
         pos, quat = np.zeros((0, 3)), np.zeros((0, 4))

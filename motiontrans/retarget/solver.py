@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike
 from motiontrans.geometry import FloatArray
 from motiontrans.retarget.chain import HandChain
 from motiontrans.retarget.config import SolverConfig
+from motiontrans.robots.portable import SparseRows, inv_spd_batched, is_positive_definite_batched, matmul
 
 
 @dataclass(frozen=True)
@@ -104,6 +105,9 @@ class SequenceSolver:
         np.add.at(D, (np.arange(V), task), 1.0)
         np.add.at(D, (np.arange(V), origin), -1.0)
         self._D = D
+        # CPU-independent products with the constant selection matrices (issue 26): dense `@` is
+        # OpenBLAS's dgemm, whose kernel (summation order, FMA) OpenBLAS picks from the CPU
+        self._D_rows, self._DT_rows = SparseRows(D), SparseRows(D.T)
         self.lower = chain.lower.copy()
         self.upper = chain.upper.copy()
         self._lo = self.lower[:, None]
@@ -133,6 +137,7 @@ class SequenceSolver:
         for k, (_, i, j) in enumerate(triples):
             M[self._pair_index[(i, j)], k] = 1.0
         self._pair_map = M
+        self._pair_rows = SparseRows(M)
         self._has_data = dep.any(axis=0)  # joints no vector depends on follow the prior only
 
         blocks = _components(nq, [(i, j) for i, j in pairs if i != j])
@@ -151,7 +156,7 @@ class SequenceSolver:
 
     def _vectors(self, pos: FloatArray) -> FloatArray:
         F, _, N = pos.shape
-        return (self._D @ pos.reshape(F, 3 * N)).reshape(self.V, 3, N)
+        return (self._D_rows @ pos.reshape(F, 3 * N)).reshape(self.V, 3, N)
 
     def data_loss(self, Qt: FloatArray, Yt: FloatArray, Wt: FloatArray) -> FloatArray:
         """(N,) weighted Huber loss of every frame at joint values Qt (nq, N)."""
@@ -174,7 +179,7 @@ class SequenceSolver:
         assert J is not None
         F, nq, _, N = J.shape
         r = self._vectors(kin.pos) - Yt
-        Jv = (self._D @ J.reshape(F, nq * 3 * N)).reshape(self.V, nq, 3, N)
+        Jv = (self._D_rows @ J.reshape(F, nq * 3 * N)).reshape(self.V, nq, 3, N)
         d = np.sqrt(np.einsum("vkn,vkn->vn", r, r))
         loss = (Wt * huber(d, self.delta)).sum(axis=0)
         # IRLS weight rho'(d) / d: 1/delta inside the quadratic zone, 1/d outside.
@@ -183,15 +188,15 @@ class SequenceSolver:
         g = np.einsum("vn,vin->in", omega, u)
         tv, ti, tj = self._tv, self._ti, self._tj
         h = omega[tv] * np.einsum("tkn,tkn->tn", Jv[tv, ti], Jv[tv, tj])
-        Hp = self._pair_map @ h
+        Hp = self._pair_rows @ h
         if not exact:
             return loss, g, Hp
         outside = np.where(d > self.delta, Wt / np.maximum(d, self.delta) ** 3, 0.0)
         h_exact = h - outside[tv] * u[tv, ti] * u[tv, tj]
-        rf = (self._D.T @ (omega[:, None] * r).reshape(self.V, 3 * N)).reshape(F, 3, N)
+        rf = (self._DT_rows @ (omega[:, None] * r).reshape(self.V, 3 * N)).reshape(F, 3, N)
         S = self.chain.second_order(kin, rf)
         pi, pj = self._pair_i, self._pair_j
-        He = self._pair_map @ h_exact + S[pi, pj]
+        He = self._pair_rows @ h_exact + S[pi, pj]
         ok = self._positive_definite(He + self._reg_pairs)
         return loss, g, np.where(ok, He, Hp)
 
@@ -204,7 +209,7 @@ class SequenceSolver:
             ha, hab, hb = Hp[self._b2_pairs[:, 0]], Hp[self._b2_pairs[:, 1]], Hp[self._b2_pairs[:, 2]]
             ok &= ((ha > 0) & (ha * hb - hab * hab > 0)).all(axis=0)
         for idx in self._bn:
-            ok &= np.linalg.eigvalsh(self._dense_block(Hp, idx)).min(axis=1) > 0
+            ok &= is_positive_definite_batched(self._dense_block(Hp, idx))  # not LAPACK's eigvalsh
         return ok
 
     def _dense_block(self, Hp: FloatArray, idx: np.ndarray) -> FloatArray:
@@ -256,7 +261,7 @@ class SequenceSolver:
             f = free[idx].T  # (N, n)
             mask = f[:, :, None] & f[:, None, :]
             H = np.where(mask, H, 0.0) + np.where(~f, 1.0, 0.0)[:, :, None] * np.eye(n)
-            Hinv = np.linalg.inv(H) * mask
+            Hinv = inv_spd_batched(H) * mask  # not LAPACK's getrf/getri
             step[idx] = -np.einsum("nij,jn->in", Hinv, g[idx])
             if inv is not None:
                 inv.append(two_lam * Hinv)
@@ -430,7 +435,7 @@ class SequenceSolver:
                 x_new = x.copy()
                 x_new[s:] += np.einsum("nij,nj->ni", A[s:], x[:-s])
                 A_new = A.copy()
-                A_new[s:] = A[s:] @ A[:-s]
+                A_new[s:] = matmul(A[s:], A[:-s])
                 A_new[:s] = 0.0
                 x, A = x_new, A_new
                 s *= 2

@@ -110,3 +110,112 @@ def solve_spd(a: ArrayLike, b: ArrayLike) -> FloatArray:
             s -= L[k][i] * y[k]
         y[i] = s / L[i][i]
     return np.array(y)
+
+
+class SparseRows:
+    """``M @ X`` for a constant sparse matrix ``M`` (R, C) (selection/scatter matrices: a few
+    nonzeros a row) and ``X`` (C, ...), CPU-independent: row i is ``c0 * X[j0] + c1 * X[j1] + ...``
+    over its nonzeros in column order, each product rounded once. A dense ``M @ X`` goes to
+    OpenBLAS's dgemm, whose kernel (chosen from the CPU) fixes the summation order and FMA use.
+    Vectorised over the rows by term rank: pass k adds every row's k-th term."""
+
+    def __init__(self, M: ArrayLike) -> None:
+        M = np.asarray(M, dtype=np.float64)
+        if M.ndim != 2:
+            raise ValueError("SparseRows: M must be 2-D")
+        self.shape = M.shape
+        rows, cols = np.nonzero(M)  # row-major: each row's columns ascending
+        rank = np.zeros(len(rows), dtype=np.intp)
+        for k in range(1, len(rows)):
+            rank[k] = rank[k - 1] + 1 if rows[k] == rows[k - 1] else 0
+        self._passes = [
+            (rows[rank == k], cols[rank == k], M[rows[rank == k], cols[rank == k]])
+            for k in range(int(rank.max()) + 1 if len(rank) else 0)
+        ]
+
+    def __matmul__(self, X: ArrayLike) -> FloatArray:
+        X = np.asarray(X, dtype=np.float64)
+        if X.shape[0] != self.shape[1]:
+            raise ValueError(f"SparseRows: {self.shape} @ {X.shape}")
+        out = np.zeros((self.shape[0], *X.shape[1:]))
+        extra = (slice(None),) + (None,) * (X.ndim - 1)
+        for k, (r, c, v) in enumerate(self._passes):
+            term = v[extra] * X[c]
+            if k == 0:
+                out[r] = term
+            else:
+                out[r] += term
+        return out
+
+
+def inv_spd_batched(H: ArrayLike) -> FloatArray:
+    """Inverses (N, n, n) of symmetric positive definite matrices (N, n, n) by Gauss-Jordan
+    elimination without pivoting (stable for SPD), element-wise over N in a fixed order (no LAPACK
+    ``getrf``/``getri``, whose OpenBLAS kernels depend on the CPU)."""
+    A = np.array(H, dtype=np.float64)
+    n = A.shape[-1]
+    Inv = np.broadcast_to(np.eye(n), A.shape).copy()
+    for p in range(n):
+        piv = A[:, p, p].copy()
+        A[:, p, :] /= piv[:, None]
+        Inv[:, p, :] /= piv[:, None]
+        for r in range(n):
+            if r != p:
+                f = A[:, r, p].copy()
+                A[:, r, :] -= f[:, None] * A[:, p, :]
+                Inv[:, r, :] -= f[:, None] * Inv[:, p, :]
+    return Inv
+
+
+def is_positive_definite_batched(H: ArrayLike) -> np.ndarray:
+    """(N,) bool: does each symmetric (n, n) matrix of H (N, n, n) have a Cholesky factor (all
+    pivots > 0)? Element-wise over N (instead of LAPACK's ``eigvalsh(...).min() > 0``)."""
+    A = np.asarray(H, dtype=np.float64)
+    N, n = A.shape[0], A.shape[-1]
+    L = np.zeros_like(A)
+    ok = np.ones(N, dtype=bool)
+    for i in range(n):
+        for j in range(i + 1):
+            s = A[:, i, j].copy()
+            for k in range(j):
+                s -= L[:, i, k] * L[:, j, k]
+            if i == j:
+                ok &= s > 0.0
+                L[:, i, i] = np.sqrt(np.where(s > 0.0, s, 1.0))
+            else:
+                L[:, i, j] = s / L[:, j, j]
+    return ok
+
+
+def quat_from_matrix(R: ArrayLike) -> FloatArray:
+    """Unit xyzw quaternion(s) (..., 4) of rotation matrices (..., 3, 3), element-wise.
+
+    Markley's method (the one scipy uses for an orthogonal matrix): the largest of the four
+    quaternion components is taken from the diagonal, the other three from sums and differences
+    of the off-diagonal pairs, then normalised. A matrix a few ulps off orthogonal gives the
+    rotation those ulps away, without the SVD that scipy's ``from_matrix`` would run on it."""
+    M = np.asarray(R, dtype=np.float64)
+    if M.shape[-2:] != (3, 3):
+        raise ValueError(f"quat_from_matrix: expected (..., 3, 3), got {M.shape}")
+    m = [[M[..., i, j] for j in range(3)] for i in range(3)]
+    trace = m[0][0] + m[1][1] + m[2][2]
+    choice = np.argmax(np.stack([m[0][0], m[1][1], m[2][2], trace], axis=-1), axis=-1)
+    candidates = [
+        [1.0 - trace + 2.0 * m[0][0], m[1][0] + m[0][1], m[2][0] + m[0][2], m[2][1] - m[1][2]],
+        [m[0][1] + m[1][0], 1.0 - trace + 2.0 * m[1][1], m[2][1] + m[1][2], m[0][2] - m[2][0]],
+        [m[0][2] + m[2][0], m[1][2] + m[2][1], 1.0 - trace + 2.0 * m[2][2], m[1][0] - m[0][1]],
+        [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1.0 + trace],
+    ]
+    q = np.zeros((*M.shape[:-2], 4))
+    for c, values in enumerate(candidates):
+        pick = choice == c
+        for k in range(4):
+            q[..., k] = np.where(pick, values[k], q[..., k])
+    return _normalised_quat(q)
+
+
+def _normalised_quat(q: FloatArray) -> FloatArray:
+    # Sum of squares in a fixed order (no reduction whose order could vary), then a correctly
+    # rounded sqrt and division.
+    sq = q[..., 0] * q[..., 0] + q[..., 1] * q[..., 1] + q[..., 2] * q[..., 2] + q[..., 3] * q[..., 3]
+    return q / np.sqrt(sq)[..., None]
