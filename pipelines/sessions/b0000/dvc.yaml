@@ -121,6 +121,7 @@ stages:
     - motiontrans/retarget/frames.py
     - motiontrans/retarget/methods.py
     - motiontrans/retarget/openhand.py
+    - motiontrans/retarget/placement.py
     - motiontrans/retarget/reach.py
     - motiontrans/retarget/retargeter.py
     - motiontrans/retarget/session.py
