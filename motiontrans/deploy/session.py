@@ -13,12 +13,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from motiontrans.version import __version__
 from motiontrans.dataset.schema import EMBODIMENTS
 from motiontrans.deploy.protocol import PROTOCOL_VERSION, ActionSpec, ObservationSpec
 from motiontrans.policy.checkpoint import CARD_FILE, EMA_WEIGHTS_FILE, METADATA_FILE
 from motiontrans.policy.policy import Policy
 from motiontrans.policy.transforms import ActionChunk, Observation
+from motiontrans.version import __version__
 
 POLICY_ID_CHARS = 16
 

@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from motiontrans.version import __version__
 from motiontrans.config import from_mapping, to_mapping
 from motiontrans.dataset.images import ImageTransform
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset
@@ -38,6 +37,7 @@ from motiontrans.policy.transforms import (
     affine_from_json,
     affine_to_json,
 )
+from motiontrans.version import __version__
 
 
 def build_model(config: PolicyConfig, loader: LoaderConfig, n_tasks: int) -> DiffusionPolicy:
