@@ -230,12 +230,14 @@ class ControlLoop:
                 if n >= ticks:
                     break
                 boundary = n % executor.r == 0
-                want_image = boundary or bool(sink and sink.wants_images)
-                frame = self.robot.observe(image=want_image)
+                frame = self.robot.observe(image=self._image_wanted(boundary, executor, n, sink))
                 if boundary:
                     frames.append(anchor(frame, log.commands[-1] if log.commands else None))
                 self._collect(planner.poll(), executor, log, t0)
                 if boundary and executor.plan_due(n) and not planner.busy():
+                    if frame.image is None:  # a plan made due by the chunk just collected
+                        frame = self.robot.observe(image=True)
+                        frames[-1] = anchor(frame, log.commands[-1] if log.commands else None)
                     request = PlanRequest(
                         self._observation(frames, task),
                         executor.observed(n, frame.wrist_pose, frame.hand_joints),
@@ -284,6 +286,19 @@ class ControlLoop:
         finally:
             planner.close()
         return log
+
+    def _image_wanted(
+        self, boundary: bool, executor: ChunkExecutor, tick: int, sink: TickSink | None
+    ) -> bool:
+        """Whether this tick's observation needs a camera frame: at a step boundary where a plan is
+        due (with one image of history the policy looks at no other), at every boundary with a longer
+        history, and wherever the sink records images. A frame costs a render (in simulation the
+        largest share of a rollout after the policy) or a camera read."""
+        if sink is not None and sink.wants_images:
+            return True
+        if not boundary:
+            return False
+        return self.image_history > 1 or executor.plan_due(tick)
 
     def _observation(self, frames: deque[RobotFrame], task: str) -> Observation:
         # The proprio history at policy steps, oldest first; at the episode start the first frame

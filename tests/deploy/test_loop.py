@@ -52,6 +52,9 @@ def test_plans_every_8_steps_and_ensembles_the_overlap() -> None:
     assert np.array_equal(first.wrist_poses[0], first.wrist_poses[1])
     assert [p[0, 3] for p in second.wrist_poses] == [xs[13], xs[15]]
     assert robot.observed[:3] == [True, True, False]  # reset, tick 0, tick 1 (no image off-step)
+    # a camera frame only where the policy looks (one image of history): the reset and the plans
+    imaged = [k - 1 for k, image in enumerate(robot.observed) if image][1:]
+    assert imaged == [0, 16, 32]
 
 
 def test_latency_skips_ticks_and_drops_past_actions() -> None:
