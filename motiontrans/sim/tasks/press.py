@@ -255,20 +255,35 @@ def _laptop_plan_robot(task: Task, arr: Arrangement, rng: np.random.Generator, s
         wps.append(Waypoint(pose(R_hook, p), hook, 0.7, f"pull{k}", joints={"laptop_hinge": float(angle)}))
     wps.append(Waypoint(wps[-1].T_world_frame, OPEN, 0.5, "let_go"))
     R_press = grasp_rotation(yaw, 0.6 + rng.normal(0.0, 0.03))
+    # at the end the fingertips press 6 mm into the closed lid (the position servos hold it down)
+    wps += _push_lid_shut(hinge, forward, R_press, _PRESS_OFFSET, 0.006, ("over_lid", "close"))
+    return Plan(start, tuple(wps))
+
+
+def _push_lid_shut(
+    hinge: np.ndarray,
+    forward: np.ndarray,
+    R_press: np.ndarray,
+    tip_out: float,
+    squeeze: float,
+    labels: tuple[str, str],
+) -> list[Waypoint]:
+    """From above the lid's back at the hook's end angle, the fingertips (``tip_out`` above the
+    hinge plane) follow the lid down to shut, pressing ``squeeze`` into it at the end, then retreat.
+    ``labels``: the first waypoint's and the push waypoints' prefix."""
     flat = HandPose("flat", 0.2)
-    lifted = _lid_point(hinge, forward, _HOOK_TO_ANGLE, _PRESS_RADIUS, _PRESS_OFFSET + 0.05)
-    wps.append(Waypoint(pose(R_press, lifted), flat, 0.9, "over_lid", frame="tip"))
+    lifted = _lid_point(hinge, forward, _HOOK_TO_ANGLE, _PRESS_RADIUS, tip_out + 0.05)
+    wps = [Waypoint(pose(R_press, lifted), flat, 0.9, labels[0], frame="tip")]
     for k, angle in enumerate(np.linspace(_HOOK_TO_ANGLE, 0.0, 4)):
         closed = k == 3
-        # at the end the fingertips press 6 mm into the closed lid (the position servos hold it down)
-        out = _PRESS_OFFSET - (0.006 if closed else 0.0)
+        out = tip_out - (squeeze if closed else 0.0)
         p = _lid_point(hinge, forward, float(angle), _PRESS_RADIUS, out)
         wps.append(
             Waypoint(
                 pose(R_press, p),
                 flat,
                 0.7,
-                f"close{k}",
+                f"{labels[1]}{k}",
                 frame="tip",
                 hold=0.3 if closed else 0.0,
                 joints={"laptop_hinge": float(angle)},
@@ -276,7 +291,7 @@ def _laptop_plan_robot(task: Task, arr: Arrangement, rng: np.random.Generator, s
         )
     up = wps[-1].T_world_frame[:3, 3] + np.array([-0.03, 0.0, 0.08])
     wps.append(Waypoint(pose(R_press, up), OPEN, 0.9, "retreat", frame="tip", hold=0.3))
-    return Plan(start, tuple(wps))
+    return wps
 
 
 # A person closes the lid the way the robot does, only where they see it: the lid stands at its
@@ -317,26 +332,7 @@ def _laptop_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, 
         wps.append(Waypoint(pose(R_hook, p), hook, 0.7, f"draw{k}", joints={"laptop_hinge": float(angle)}))
     wps.append(Waypoint(wps[-1].T_world_frame, OPEN, 0.5, "release_edge"))
     R_press = grasp_rotation(yaw, 0.6 + rng.normal(0.0, 0.03))
-    flat = HandPose("flat", 0.2)
-    lifted = _lid_point(hinge, forward, _HOOK_TO_ANGLE, _PRESS_RADIUS, _PERSON_TIP_OUT + 0.05)
-    wps.append(Waypoint(pose(R_press, lifted), flat, 0.9, "onto_back", frame="tip"))
-    for k, angle in enumerate(np.linspace(_HOOK_TO_ANGLE, 0.0, 4)):
-        closed = k == 3
-        out = _PERSON_TIP_OUT - (_PERSON_PAD_PRESS if closed else 0.0)
-        p = _lid_point(hinge, forward, float(angle), _PRESS_RADIUS, out)
-        wps.append(
-            Waypoint(
-                pose(R_press, p),
-                flat,
-                0.7,
-                f"push{k}",
-                frame="tip",
-                hold=0.3 if closed else 0.0,
-                joints={"laptop_hinge": float(angle)},
-            )
-        )
-    up = wps[-1].T_world_frame[:3, 3] + np.array([-0.03, 0.0, 0.08])
-    wps.append(Waypoint(pose(R_press, up), OPEN, 0.9, "retreat", frame="tip", hold=0.3))
+    wps += _push_lid_shut(hinge, forward, R_press, _PERSON_TIP_OUT, _PERSON_PAD_PRESS, ("onto_back", "push"))
     return Plan(start, tuple(wps))
 
 
