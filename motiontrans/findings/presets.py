@@ -58,16 +58,19 @@ LEARN = Preset(
     ),
     run=(
         *_RECIPE,
-        ("train.steps", 12000),
-        ("train.batch_size", 32),
+        # candidate B (README): batch 64 on a 6,500-step cosine, SR 0.58 after 4,000 steps (50 CPU-min),
+        # against 0.35 for batch 32 on a 12,000-step schedule after 6,000 steps (42 CPU-min)
+        ("train.steps", 6500),
+        ("train.batch_size", 64),
         ("train.warmup_steps", 500),
-        ("train.checkpoint_every", 1000),
-        ("train.validate_every", 1000),
+        ("train.checkpoint_every", 500),
+        ("train.validate_every", 500),
+        ("policy.inference_steps", 16),  # as measured (8 give the same held-out chunk error)
         *_EVALUATION,
     ),
     description=(
         "the six robot tasks x 40 scripted demos in one scene (green_table, no clutter) at 320x180; "
-        "keypoint_cnn at 64x64, clean-chunk prediction, rot6d normalised, 12,000 steps of batch 32 "
+        "keypoint_cnn at 64x64, clean-chunk prediction, rot6d normalised, 6,500 steps of batch 64 "
         "on one CPU thread; 10 held-out arrangements a task in the training scene"
     ),
 )
