@@ -12,10 +12,7 @@ BLAS-free (:mod:`motiontrans.calibration.numerics`) the OpenBLAS kernels changed
 
 from __future__ import annotations
 
-import os
 import platform
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -23,6 +20,7 @@ import pytest
 from motiontrans.calibration import calibrate, write_calibration
 from motiontrans.sim.calibration_session import record_calibration_session
 from motiontrans.sim.camera import CameraIntrinsics
+from tests.cpu_emulation import run_emulated
 
 ROOT = Path(__file__).resolve().parents[2]
 OPENCV_NO_AVX512 = "AVX512F,AVX512-COMMON,AVX512-SKX,AVX512-CLX"
@@ -41,12 +39,6 @@ if sys.argv[3]:  # the limit took: no AVX-512 code path left dispatched ("*NAME"
 from motiontrans.calibration import calibrate, write_calibration
 write_calibration(Path(sys.argv[2]), calibrate(Path(sys.argv[1])))
 """
-
-
-def _numpy_dispatched() -> str:
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-
-    return " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f))
 
 
 # (name, environment): each an x86-64 machine with AVX2 that another user may have.
@@ -78,17 +70,6 @@ def test_the_calibration_file_is_the_same_on_an_emulated_cpu(
     session: tuple[Path, bytes], tmp_path: Path, name: str, limits: dict[str, str]
 ) -> None:
     path, here = session
-    env = {**os.environ, **limits, "PYTHONPATH": str(ROOT)}
-    if "NPY_DISABLE_CPU_FEATURES" in limits:
-        env["NPY_DISABLE_CPU_FEATURES"] = _numpy_dispatched()
     out = tmp_path / f"{name}.json"
-    child = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(path), str(out), limits.get("OPENCV_CPU_DISABLE", "")],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert child.returncode == 0, child.stderr[-2000:]
+    run_emulated(_CHILD, [str(path), str(out), limits.get("OPENCV_CPU_DISABLE", "")], limits)
     assert out.read_bytes() == here, f"{name}: the calibration differs from this machine's"

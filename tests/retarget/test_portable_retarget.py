@@ -12,16 +12,14 @@ Prescott kernels changed every ``trajectory.parquet`` and the human ``facts.json
 from __future__ import annotations
 
 import json
-import os
 import platform
-import subprocess
-import sys
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
 
 from stages.retarget import run_retarget_batch
+from tests.cpu_emulation import run_emulated
 from tests.stages.test_retarget import (
     FAST,
     N_HUMAN,
@@ -76,29 +74,12 @@ def sessions(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dict
     return root, cal, _files(out)
 
 
-def _numpy_dispatched() -> str:
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-
-    return " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f))
-
-
 @pytest.mark.parametrize(("name", "limits"), EMULATED, ids=[n for n, _ in EMULATED])
 def test_the_retarget_files_are_the_same_on_an_emulated_cpu(
     sessions: tuple[Path, Path, dict[str, bytes]], tmp_path: Path, name: str, limits: dict[str, str]
 ) -> None:
     root, cal, here = sessions
-    env = {**os.environ, **limits, "PYTHONPATH": str(ROOT)}
-    if "NPY_DISABLE_CPU_FEATURES" in limits:
-        env["NPY_DISABLE_CPU_FEATURES"] = _numpy_dispatched()
-    child = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(root), str(cal), str(tmp_path / "out")],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert child.returncode == 0, child.stderr[-2000:]
+    run_emulated(_CHILD, [str(root), str(cal), str(tmp_path / "out")], limits)
     there = _files(tmp_path / "out")
     assert sorted(there) == sorted(here) and len(here) == 4
     differ = [f for f in here if there[f] != here[f]]
