@@ -196,6 +196,8 @@ evaluate:                           # policy rollouts in simulation, on held-out
           bread_pad, bread_platform, mango_bowl, capybara_ppad, press_mouse, push_cube]  # replay covers every human session
   arrangements: 3                   # per task (paper: 10)
   seed_set: 0                       # disjoint from every data seed by construction
+  arrangement_source: seed_set      # seed_set (held-out arrangements) | recorded: the first `arrangements` robot
+                                    # episodes a task in their own recorded scenes (what the policy trained on)
   scene: mixed                      # mixed: each arrangement draws its scene as synth.scene: mixed does (where
                                     # the policy was trained); a scene name: that one for every arrangement
   width: 640                        # rendered camera frame (the policy's crop scales with it)

@@ -74,7 +74,8 @@ def register(app: typer.Typer) -> None:
             if given:
                 config = dataclasses.replace(config, **given)  # type: ignore[arg-type]
             replay = ReplayInputs(prepared, raw, calibration) if config.policy == "replay" else None
-            labels = LabelInputs(dataset, raw) if config.policy == "labels" else None
+            recorded = config.policy == "labels" or config.arrangement_source == "recorded"
+            labels = LabelInputs(dataset, raw) if recorded else None
             typer.echo(run_evaluate(config, out, model, replay, replayable, labels))
         except MotionTransError as exc:
             raise fail(exc) from exc

@@ -42,11 +42,12 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pyarrow as pa
 
+from motiontrans.config import added_field
 from motiontrans.deploy.executor import ExecutorConfig
 from motiontrans.deploy.loop import LoopConfig
 from motiontrans.deploy.safety import SafetyConfig
@@ -118,6 +119,11 @@ class EvaluateConfig:
     # the episode's start orientation (scripted demos of the evaluated tasks: at most 0.83 rad).
     max_rotation_speed_rad_s: float | None = 2.0
     max_rotation_from_reference_rad: float | None = 1.2
+    # Where a model's (or scripted, hold) arrangements come from: seed_set (held-out arrangements
+    # drawn from ``seed_set``) | recorded (the first ``arrangements`` robot episodes a task of the
+    # shard dataset, each in its own recorded scene and arrangement: what the policy trained on).
+    # The gap between the two says whether more demonstrations or a better closed loop is needed.
+    arrangement_source: Literal["seed_set", "recorded"] = added_field("seed_set")
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -142,6 +148,10 @@ class EvaluateConfig:
         for ok, message in checks:
             if not ok:
                 raise ConfigError(f"evaluate: {message}")
+        if self.arrangement_source == "recorded" and self.policy in ("scripted", "replay"):
+            raise ConfigError(
+                f"evaluate: policy {self.policy} has its own arrangements, not arrangement_source recorded"
+            )
         if self.transport not in TRANSPORTS:
             raise ConfigError(
                 f"evaluate.transport: unknown transport {self.transport!r} (known: {', '.join(TRANSPORTS)})"
@@ -295,7 +305,8 @@ class _Worker:
 
             data = self.label_set(job.source.dataset).load(job.source)
             env = self.env(job.task, data.scene, bool(data.distractors) or c.distractors)
-            policy = labels_policy(dataclasses.replace(self.spec, labels=job.source), data)
+            if self.policy is None:  # labels: the episode's own chunks; else the run's policy in its scene
+                policy = labels_policy(dataclasses.replace(self.spec, labels=job.source), data)
             options = labels_options(data, c.time_limit_factor)
         elif job.source is not None:
             from motiontrans.evaluate.replay import load_replay, replay_options, trim_to_reachable_start
@@ -387,6 +398,15 @@ def jobs(
         from motiontrans.evaluate.labels import find_label_sources
 
         return _ranked(find_label_sources(labels.dataset, labels.raw, config.tasks))
+    if config.policy != "replay" and config.arrangement_source == "recorded":
+        if labels is None:
+            raise ConfigError(
+                "evaluate: arrangement_source recorded needs the shard dataset and the raw folder"
+            )
+        from motiontrans.evaluate.labels import find_label_sources
+
+        ranked = _ranked(find_label_sources(labels.dataset, labels.raw, config.tasks))
+        return [job for job in ranked if job.index < config.arrangements]
     if config.policy != "replay":
         return [Job(task, i) for task in config.tasks for i in range(config.arrangements)]
     if replay is None:
@@ -650,6 +670,8 @@ def evaluate(
         header += ", the human episodes in their own scenes (replayable: SR of replay per human task)"
     elif config.policy == "labels":
         header += ", the robot episodes' own action chunks in their own scenes (the oracle)"
+    elif config.arrangement_source == "recorded":
+        header += f", the first {config.arrangements} robot episodes a task in their own recorded scenes"
     else:
         header += (
             f", seed set {config.seed_set}, scene {config.scene}, {config.arrangements} arrangements a task"

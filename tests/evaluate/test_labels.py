@@ -82,6 +82,28 @@ def test_labels_decode_back_to_the_recorded_poses(labels_inputs: LabelInputs) ->
     assert data.scene in SCENES
 
 
+def test_recorded_arrangements_roll_the_policy_out_in_the_episodes_own_scenes(
+    labels_inputs: LabelInputs, tmp_path: Path
+) -> None:
+    """``arrangement_source: recorded``: the run's policy (here hold) starts from each recorded
+    episode's arrangement, one job per episode, at most ``arrangements`` a task."""
+    tasks = ("press_mouse", "push_cube")
+    common = dict(tasks=tasks, record=False, workers=1, width=32, height=18, distractors=False)
+    config = EvaluateConfig(policy="hold", arrangement_source="recorded", **common)  # type: ignore[arg-type]
+    todo = jobs(config, labels=labels_inputs)
+    assert [(j.task, j.session_id) for j in todo] == [(t, f"{t}-r0000") for t in tasks]
+    result = evaluate(config, tmp_path / "hold", labels=labels_inputs)
+    assert [(r.job.session_id, r.result.outcome.success) for r in result.results] == [
+        ("press_mouse-r0000", False),
+        ("push_cube-r0000", False),
+    ]
+    assert "in their own recorded scenes" in result.table
+    with pytest.raises(ConfigError, match="recorded"):
+        jobs(config)
+    with pytest.raises(ConfigError, match="scripted"):
+        EvaluateConfig(policy="scripted", arrangement_source="recorded")
+
+
 def test_labels_needs_the_dataset() -> None:
     with pytest.raises(ConfigError, match="labels"):
         jobs(EvaluateConfig(policy="labels", tasks=("press_mouse",)))
