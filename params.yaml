@@ -31,6 +31,8 @@ synth:                              # the embedded default: simulated sessions (
   robot_demos: {}                   # {human task: n}: robot demos of human tasks (few-shot finetuning data)
   robot_episodes: null              # sessions per robot task (null: episodes); the learn preset's policy needs ~40 a task
   workers: 2                        # recording processes, a task each (the files are the same bytes with any count)
+  robot_correction_share: 0.0       # robot demos with corrections: this share of a robot task's episodes shift each
+  robot_correction_sigma_m: 0.02    # free-motion move's end by N(0, sigma) per table axis, the next move corrects it
 
 calibrate:                          # VR headset -> camera (ChArUco + anchor block)
   min_frames: 3                     # board must be found in at least this many frames

@@ -5,6 +5,7 @@ tests run it without rendering.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 from collections.abc import Callable
@@ -19,7 +20,7 @@ from motiontrans.sim.human_demo import HumanDemo, HumanFrame, human_closure
 from motiontrans.sim.progress import ProgressReport, Trace
 from motiontrans.sim.robot_demo import RobotRig, RobotTick, run_robot_plan
 from motiontrans.sim.scenes import DISTRACTOR_REGION_X, DISTRACTOR_REGION_Y, Scene, light_jitter
-from motiontrans.sim.tasks import STYLES, Arrangement, Task
+from motiontrans.sim.tasks import STYLES, Arrangement, Plan, Task
 from motiontrans.sim.world import Placement, World
 
 
@@ -126,6 +127,28 @@ def _snapshot(world: World, task: Task) -> tuple[dict, dict, set[str]]:
     return poses, joints, world.touching()
 
 
+# The free-motion moves of a plan: each ends where a slow, precise move (pregrasp, place, reach a
+# button or a push face) begins, so an error at their end is corrected by the next move.
+FREE_MOTIONS = ("approach", "transport")
+
+
+def perturb_free_motions(plan: Plan, rng: np.random.Generator, sigma_m: float) -> Plan:
+    """The plan with the end of every free-motion move shifted in the table plane by N(0, sigma)
+    per axis (clipped at 2 sigma): the next move starts off target and corrects. Demonstrations
+    with such corrections show the policy how to recover from the errors its own closed loop makes
+    (as DART's noise injection does); a perfect demonstrator never leaves the ideal path, so its
+    data has no state a few centimetres off it."""
+    out = []
+    for wp in plan.waypoints:
+        if wp.label in FREE_MOTIONS:
+            shift = np.clip(rng.normal(0.0, sigma_m, size=2), -2 * sigma_m, 2 * sigma_m)
+            T = np.array(wp.T_world_frame, dtype=np.float64)
+            T[:2, 3] += shift
+            wp = dataclasses.replace(wp, T_world_frame=T)
+        out.append(wp)
+    return dataclasses.replace(plan, waypoints=tuple(out))
+
+
 def run_robot_episode(
     world: World,
     rig: RobotRig,
@@ -133,12 +156,17 @@ def run_robot_episode(
     rng: np.random.Generator,
     *,
     distractor_share: float | None = None,
+    waypoint_noise_m: float = 0.0,
     on_tick: Callable[[RobotTick], None] | None = None,
 ) -> EpisodeOutcome:
+    """One scripted robot episode; ``waypoint_noise_m`` > 0: with corrections
+    (:func:`perturb_free_motions`; the draws come after every other, so 0 leaves the episode as it was)."""
     arrangement = task.arrange(task, rng)
     distractors = place_distractors(world, arrangement, rng, distractor_share)
     _reset(world, task, arrangement, distractors, rng)
     plan = task.plan(task, arrangement, rng, STYLES["robot"])
+    if waypoint_noise_m > 0:
+        plan = perturb_free_motions(plan, rng, waypoint_noise_m)
     trace = Trace(tuple(p.name for p in task.props), task.joint_names)
 
     def tick_cb(tick: RobotTick) -> None:

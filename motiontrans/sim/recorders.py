@@ -204,8 +204,10 @@ def record_robot_session(
     start_ns: int = DEFAULT_START_NS,
     abandon: bool = False,
     distractor_share: float | None = None,
+    waypoint_noise_m: float = 0.0,
 ) -> SessionSummary:
-    """Run one scripted robot episode, rendering and writing every 20 Hz tick."""
+    """Run one scripted robot episode, rendering and writing every 20 Hz tick (``waypoint_noise_m``:
+    a demonstration with corrections, see ``run_robot_episode``)."""
     path = Path(path)
     T_world_camera = robot_camera_pose(rng)
     world.set_camera_pose(T_world_camera)
@@ -249,7 +251,15 @@ def record_robot_session(
                 first.append(rgb.copy())
             writer.write_image(t_ns + IMAGE_DELAY_NS, encode_jpeg(rgb, config.jpeg_quality))
 
-        outcome = run_robot_episode(world, rig, task, rng, distractor_share=distractor_share, on_tick=on_tick)
+        outcome = run_robot_episode(
+            world,
+            rig,
+            task,
+            rng,
+            distractor_share=distractor_share,
+            waypoint_noise_m=waypoint_noise_m,
+            on_tick=on_tick,
+        )
         n = len(outcome.robot_ticks)
         _events_end(writer, start_ns + n * TICK_NS, abandon)
     truth = {

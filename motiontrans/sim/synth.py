@@ -89,6 +89,11 @@ class SynthConfig:
     robot_episodes: int | None = added_field(None)
     # Recording processes (tasks in parallel); the files do not depend on it.
     workers: int = added_field(1)
+    # Robot demos with corrections: in this share of a robot task's episodes (drawn from (seed,
+    # task, index)), the end of every free-motion move is shifted by N(0, sigma) per table axis and
+    # the next move corrects it (motiontrans.sim.episode.perturb_free_motions). 0: none.
+    robot_correction_share: float = added_field(0.0)
+    robot_correction_sigma_m: float = added_field(0.02)
 
     def episodes_of(self, task: str) -> int:
         """Sessions of one task: ``robot_episodes`` for a robot task when set, else ``episodes``."""
@@ -125,6 +130,8 @@ class SynthConfig:
             (self.takes_per_mount >= 1, "takes_per_mount must be >= 1"),
             (self.calibration_frames >= 1, "calibration_frames must be >= 1"),
             (0.0 <= self.abandon_share <= 1.0, "abandon_share must be in [0, 1]"),
+            (0.0 <= self.robot_correction_share <= 1.0, "robot_correction_share must be in [0, 1]"),
+            (self.robot_correction_sigma_m >= 0, "robot_correction_sigma_m must be >= 0"),
             (
                 self.distractor_share is None or 0.0 <= self.distractor_share <= 1.0,
                 "distractor_share must be in [0, 1]",
@@ -243,6 +250,13 @@ def _scene_for(config: SynthConfig, *parts: object) -> str:
         return config.scene
     names = SCENES.names()
     return names[int(episode_rng(config.seed, *parts, "scene").integers(len(names)))]
+
+
+def _waypoint_noise(config: SynthConfig, task: str, index: int) -> float:
+    """The correction sigma of robot episode ``index`` of ``task`` (0: a clean demonstration)."""
+    share = config.robot_correction_share
+    drawn = share > 0 and episode_rng(config.seed, task, index, "correction").uniform() < share
+    return config.robot_correction_sigma_m if drawn else 0.0
 
 
 def _abandon(config: SynthConfig, task: str, index: int) -> bool:
@@ -366,6 +380,7 @@ def _record_task(config: SynthConfig, out: Path, t_index: int, name: str, worlds
                 start_ns=start_ns,
                 abandon=abandon,
                 distractor_share=config.distractor_share,
+                waypoint_noise_m=_waypoint_noise(config, name, index),
             )
         else:
             group, k = divmod(index, config.takes_per_mount)

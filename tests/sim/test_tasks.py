@@ -4,10 +4,18 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from motiontrans.sim.camera import CameraIntrinsics
-from motiontrans.sim.episode import episode_rng, run_human_episode, run_robot_episode, untouched_trace
+from motiontrans.sim.episode import (
+    FREE_MOTIONS,
+    episode_rng,
+    perturb_free_motions,
+    run_human_episode,
+    run_robot_episode,
+    untouched_trace,
+)
 from motiontrans.sim.progress import RUBRIC_POINTS
 from motiontrans.sim.robot_demo import RobotRig
 from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
@@ -182,3 +190,34 @@ def test_human_and_robot_strategies_differ(name: str) -> None:
     human = task.plan(task, arrangement, episode_rng(0, name, "plan"), STYLES["human"])
     robot = task.plan(task, arrangement, episode_rng(0, name, "plan"), STYLES["robot"])
     assert [w.label for w in human.waypoints] != [w.label for w in robot.waypoints]
+
+
+def test_corrections_shift_only_the_free_motions_within_two_sigma() -> None:
+    """perturb_free_motions: approach and transport ends move in the table plane (|shift| <= 2 sigma
+    per axis, height and orientation kept), every other waypoint is the plan's own; seeded."""
+    task = TASKS.get("bread_pad")
+    rng = episode_rng(0, "bread_pad", 0)
+    plan = task.plan(task, task.arrange(task, rng), rng, STYLES["robot"])
+    a = perturb_free_motions(plan, episode_rng(0, "x", 1), 0.02)
+    b = perturb_free_motions(plan, episode_rng(0, "x", 1), 0.02)
+    assert [w.T_world_frame.tolist() for w in a.waypoints] == [w.T_world_frame.tolist() for w in b.waypoints]
+    moved = 0
+    for before, after in zip(plan.waypoints, a.waypoints, strict=True):
+        delta = after.T_world_frame - before.T_world_frame
+        if before.label in FREE_MOTIONS:
+            assert np.all(np.abs(delta[:2, 3]) <= 0.04) and np.count_nonzero(delta) == 2
+            moved += 1
+        else:
+            assert np.count_nonzero(delta) == 0 and after == before
+    assert moved == 2  # bread_pad: approach and transport
+
+
+def test_robot_demos_with_corrections_still_succeed(worlds) -> None:
+    task = TASKS.get("mango_bowl")
+    world, rig = worlds("mango_bowl")
+    assert rig is not None
+    results = [
+        run_robot_episode(world, rig, task, episode_rng(0, "mango_bowl", s), waypoint_noise_m=0.02)
+        for s in range(3)
+    ]
+    assert [r.report.success for r in results] == [True, True, True]
