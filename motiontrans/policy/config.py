@@ -7,6 +7,11 @@ from pathlib import Path
 from typing import Literal
 
 from motiontrans.config import added_field
+from motiontrans.errors import ConfigError
+
+# The image encoders' names (``motiontrans.policy.encoders.ENCODERS`` registers a factory for each;
+# a test holds the two equal). Named here so that reading a config needs no torch.
+ENCODER_NAMES: tuple[str, ...] = ("dinov2_base", "dinov2_small", "keypoint_cnn", "small_cnn")
 
 
 @dataclass(frozen=True)
@@ -14,7 +19,7 @@ class PolicyConfig:
     """Multi-task Diffusion Policy. Defaults are the small CPU preset; the paper preset is
     ``encoder: dinov2_base``, ``image_size: 224``, ``down_dims: [256, 512, 1024]``."""
 
-    encoder: str = "small_cnn"  # ENCODERS: keypoint_cnn | small_cnn | dinov2_small | dinov2_base
+    encoder: str = "small_cnn"  # ENCODER_NAMES: keypoint_cnn | small_cnn | dinov2_small | dinov2_base
     pretrained_dir: Path | None = (
         None  # local weights folder for dinov2 (never downloaded); none: random init
     )
@@ -57,6 +62,6 @@ class PolicyConfig:
             raise ValueError("prediction must be epsilon or sample")
         if not 1 <= self.inference_steps <= self.train_timesteps:
             raise ValueError("inference_steps must be in 1..train_timesteps")
-        from motiontrans.policy.encoders import ENCODERS
-
-        ENCODERS.get(self.encoder)  # raises ConfigError naming the known encoders
+        if self.encoder not in ENCODER_NAMES:  # the message the encoder registry gives
+            known = ", ".join(sorted(ENCODER_NAMES))
+            raise ConfigError(f"unknown image encoder {self.encoder!r} (known: {known})")

@@ -20,16 +20,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import torch
 from torch import nn
 
 from motiontrans.errors import ConfigError
+from motiontrans.policy.config import PolicyConfig
 from motiontrans.registry import Registry
-
-if TYPE_CHECKING:
-    from motiontrans.policy.config import PolicyConfig
 
 # ImageNet statistics (DINOv2 was trained with them; the CNN uses them too, for one image path).
 IMAGE_MEAN = (0.485, 0.456, 0.406)

@@ -6,7 +6,6 @@
 - :mod:`motiontrans.robots.mjcf`: MuJoCo models, scene fragments, MjSpec attachment, state helpers.
 - :mod:`motiontrans.robots.urdf`: URDF (with ``<mimic>``) for pinocchio.
 - :mod:`motiontrans.robots.kinematics`: hand fingertip FK/Jacobians, arm FK and IK (pinocchio).
-- :mod:`motiontrans.robots.export`: write all model files to a folder.
 
 Nothing heavy is imported here; import the submodule you need.
 """

@@ -251,7 +251,7 @@ def test_mocap_hand_follows_its_target():
 
 
 def test_exported_files_load_and_are_byte_identical(tmp_path):
-    from motiontrans.robots.export import write_model_files
+    from motiontrans.model_files import write_model_files
 
     paths = write_model_files(tmp_path / "a")
     again = write_model_files(tmp_path / "b")

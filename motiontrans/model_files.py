@@ -1,9 +1,12 @@
 """Write every generated robot/avatar model to a folder (for viewers and for users who want files).
 
-``python -m motiontrans.robots.export OUT_DIR`` writes ``franka_inspire.xml``, ``inspire_hand.xml``
+``python -m motiontrans.model_files OUT_DIR`` writes ``franka_inspire.xml``, ``inspire_hand.xml``
 (mocap-driven), ``inspire_hand_fixed.xml``, ``hand_avatar.xml``, ``franka_inspire.urdf``,
 ``franka.urdf`` and ``inspire_hand.urdf``. Files are written atomically (temp file, then rename)
 and are byte-identical from run to run.
+
+It sits above both model packages (the robot's and the person's avatar): the robot model does not
+depend on the human side.
 """
 
 from __future__ import annotations
@@ -13,12 +16,11 @@ import sys
 import tempfile
 from pathlib import Path
 
+from motiontrans.human.avatar import hand_avatar_mjcf
 from motiontrans.robots import mjcf, urdf
 
 
 def model_texts() -> dict[str, str]:
-    from motiontrans.human.avatar import hand_avatar_mjcf
-
     return {
         "franka_inspire.xml": mjcf.franka_inspire_mjcf(),
         "inspire_hand.xml": mjcf.inspire_hand_mjcf(floating="mocap"),
