@@ -24,9 +24,9 @@ import sys
 import time
 from pathlib import Path
 
-from motiontrans.policy.kernels import pin_cpu_kernels
+from motiontrans.policy.kernels import torch_runtime
 
-pin_cpu_kernels()
+torch_runtime()
 
 from motiontrans.config import load_params  # noqa: E402
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset  # noqa: E402

@@ -61,14 +61,14 @@ def steps_per_second(
 ) -> dict[str, float]:
     """Roll out until ``steps`` environment steps are done (reset after each end). ``every_frame``:
     render at 20 Hz (else only the frames the policy looks at, every re-planning)."""
-    import torch
+    from motiontrans.policy.kernels import torch_runtime
 
+    torch_runtime(1)  # as the evaluation's workers (before the policy modules import torch)
     from motiontrans.evaluate.policies import PolicySpec, make_policy
     from motiontrans.evaluate.rollout import run_rollout
     from motiontrans.evaluate.run import EvaluateConfig
     from motiontrans.sim.env import MotionTransEnv
 
-    torch.set_num_threads(1)
     policy = make_policy(PolicySpec(policy_name, checkpoint=model))
     # Costs, not success: an unreachable command does not end the measurement (the demo policy is
     # barely trained and would end every rollout after a few steps, leaving mostly reset cost).

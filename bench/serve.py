@@ -40,17 +40,21 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from motiontrans.contract.types import (  # noqa: E402
+    Observation,
+    RobotCommand,
+    RobotFrame,
+)
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset  # noqa: E402
 from motiontrans.dataset.prepare import PrepareConfig, prepare_session, write_prepared  # noqa: E402
 from motiontrans.dataset.shards import ShardsConfig, build_shards  # noqa: E402
-from motiontrans.deploy.client import RemotePolicy  # noqa: E402
-from motiontrans.deploy.loop import ControlLoop, LoopConfig  # noqa: E402
-from motiontrans.deploy.robot import MonotonicClock, RobotCommand, RobotFrame  # noqa: E402
+from motiontrans.deploy.robot.client import RemotePolicy  # noqa: E402
+from motiontrans.deploy.robot.loop import ControlLoop, LoopConfig  # noqa: E402
+from motiontrans.deploy.robot.robot import MonotonicClock  # noqa: E402
 from motiontrans.io import atomic_dir  # noqa: E402
 from motiontrans.policy.checkpoint import write_policy_files  # noqa: E402
 from motiontrans.policy.config import PolicyConfig  # noqa: E402
 from motiontrans.policy.policy import build_model, policy_metadata  # noqa: E402
-from motiontrans.policy.transforms import Observation  # noqa: E402
 from motiontrans.testing.dataset import textured_image, write_session  # noqa: E402
 
 WIDTH, HEIGHT = 640, 480

@@ -42,12 +42,13 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from motiontrans.config import load_params  # noqa: E402
+from motiontrans.contract.types import Observation  # noqa: E402
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset  # noqa: E402
 from motiontrans.dataset.prepare import PrepareConfig  # noqa: E402
 from motiontrans.dataset.schema import EMBODIMENTS  # noqa: E402
 from motiontrans.dataset.shards import ShardsConfig  # noqa: E402
+from motiontrans.policy.kernels import torch_threads  # noqa: E402
 from motiontrans.policy.policy import Policy  # noqa: E402
-from motiontrans.policy.transforms import Observation  # noqa: E402
 from motiontrans.testing.dataset import default_trajectory, textured_image, write_session  # noqa: E402
 from motiontrans.train.config import TrainConfig  # noqa: E402
 from motiontrans.train.loop import train  # noqa: E402
@@ -146,9 +147,7 @@ def act_latency(
 ) -> dict[str, Any]:
     """``other_load_cores``: CPU cores' worth of other processes' work during the timed calls (a
     shared machine; with a core taken, a 2-thread OpenMP region waits on its descheduled thread)."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
+    with torch_threads(threads):
         policy = Policy.from_checkpoint(model_dir)
         task = policy.transform.tasks[0]
         obs = [observation(dataset, int(s), task) for s in np.linspace(0, len(dataset) - 1, 8).astype(int)]
@@ -167,8 +166,6 @@ def act_latency(
         for i in range(calls):
             policy.inputs(obs[i % len(obs)])
         inputs_ms = (time.perf_counter() - start) / calls * 1e3
-    finally:
-        torch.set_num_threads(previous)
     ms = np.asarray(times) * 1e3
     return {
         "torch_threads": threads,

@@ -15,7 +15,7 @@ from typing import Annotated
 
 import typer
 
-from motiontrans.deploy.sheet import check_sheet, write_results
+from motiontrans.evaluate.sheet import check_sheet, write_results
 
 
 def eval_sheet(

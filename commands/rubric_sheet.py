@@ -13,8 +13,8 @@ from typing import Annotated
 
 import typer
 
-from motiontrans.deploy.sheet import rubric_sheet
 from motiontrans.errors import ConfigError
+from motiontrans.evaluate.sheet import rubric_sheet
 from motiontrans.io import write_bytes_atomic
 
 

@@ -4,7 +4,11 @@ Prints one line ``listening on ws://HOST:PORT ...`` once it accepts connections 
 OS picks a free port and the line names it), then serves until SIGTERM or Ctrl-C, which close every
 connection (code 1001) and exit 0 after ``stopped``. A shared token, when the environment variable
 ``MOTIONTRANS_POLICY_TOKEN`` is set and not empty, must come as ``Authorization: Bearer <token>``.
-The protocol: :mod:`motiontrans.deploy.protocol`; the robot side: ``docs/deployment.md``.
+The protocol: :mod:`motiontrans.contract.protocol`; the robot side: ``docs/deployment.md``.
+
+torch's CPU kernels are pinned and its thread count set (``motiontrans.policy.kernels.torch_runtime``)
+before the model loads, as in the train and evaluate stages: a served policy gives the evaluation's
+chunks bit for bit. This module imports nothing that loads torch before that.
 """
 
 from __future__ import annotations
@@ -17,8 +21,9 @@ from typing import Annotated
 
 import typer
 
-from motiontrans.deploy.server import DEFAULT_HOST, DEFAULT_PORT, TOKEN_ENV
-from motiontrans.deploy.wire import MAX_MESSAGE_BYTES
+from motiontrans.contract.wire import MAX_MESSAGE_BYTES
+from motiontrans.deploy.serve.config import DEFAULT_HOST, DEFAULT_PORT, TOKEN_ENV, ServeConfig
+from motiontrans.policy.kernels import torch_runtime
 
 
 def serve_policy(
@@ -35,13 +40,6 @@ def serve_policy(
     ] = 1,
 ) -> None:
     """Serve a trained policy over websockets (msgpack, one observation in, one chunk out)."""
-    import torch
-
-    from motiontrans.deploy.server import PolicyServer, ServeConfig
-    from motiontrans.deploy.session import metadata_message, policy_id, read_card
-    from motiontrans.errors import MotionTransError
-    from motiontrans.policy.policy import Policy
-
     try:
         config = ServeConfig(
             host=host, port=port, max_message_bytes=max_message_bytes, token=os.environ.get(TOKEN_ENV) or None
@@ -50,7 +48,13 @@ def serve_policy(
         raise typer.BadParameter(str(exc)) from None
     if threads < 1:
         raise typer.BadParameter("must be at least 1", param_hint="--threads")
-    torch.set_num_threads(threads)
+    torch_runtime(threads)  # before the policy modules below import torch
+
+    from motiontrans.deploy.serve.server import PolicyServer
+    from motiontrans.deploy.serve.session import metadata_message, policy_id, read_card
+    from motiontrans.errors import MotionTransError
+    from motiontrans.policy.policy import Policy
+
     try:
         policy = Policy.from_checkpoint(model)
         meta = metadata_message(

@@ -9,10 +9,14 @@ Conventions (used everywhere in the project):
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation, Slerp
 
-FloatArray = NDArray[np.float64]
+# The numpy-only primitives live in the contract (the robot side has no SciPy); one implementation.
+from motiontrans.contract.poses import invert as invert
+from motiontrans.contract.poses import matrix_from_rot6d as matrix_from_rot6d
+from motiontrans.contract.poses import rot6d_from_matrix as rot6d_from_matrix
+from motiontrans.contract.types import FloatArray as FloatArray
 
 
 def pose_matrix(position: ArrayLike, quat_xyzw: ArrayLike) -> FloatArray:
@@ -35,41 +39,11 @@ def matrix_to_pos_quat(T: ArrayLike) -> tuple[FloatArray, FloatArray]:
     return T[..., :3, 3].copy(), quat
 
 
-def invert(T: ArrayLike) -> FloatArray:
-    """Inverse of rigid pose(s) (..., 4, 4) without a general matrix inverse."""
-    T = np.asarray(T, dtype=np.float64)
-    R = T[..., :3, :3]
-    Rt = np.swapaxes(R, -1, -2)
-    out = np.zeros_like(T)
-    out[..., :3, :3] = Rt
-    out[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, T[..., :3, 3])
-    out[..., 3, 3] = 1.0
-    return out
-
-
 def transform_points(T: ArrayLike, points: ArrayLike) -> FloatArray:
     """Apply pose(s) T (..., 4, 4) to points (..., N, 3)."""
     T = np.asarray(T, dtype=np.float64)
     points = np.asarray(points, dtype=np.float64)
     return np.einsum("...ij,...nj->...ni", T[..., :3, :3], points) + T[..., None, :3, 3]
-
-
-def rot6d_from_matrix(R: ArrayLike) -> FloatArray:
-    """First two rows of rotation matrix/matrices (..., 3, 3) -> (..., 6)."""
-    R = np.asarray(R, dtype=np.float64)
-    return R[..., :2, :].reshape(*R.shape[:-2], 6)
-
-
-def matrix_from_rot6d(d6: ArrayLike) -> FloatArray:
-    """Inverse of :func:`rot6d_from_matrix` with Gram-Schmidt, so noisy inputs give a rotation."""
-    d6 = np.asarray(d6, dtype=np.float64)
-    r1 = d6[..., 0:3]
-    r1 = r1 / np.linalg.norm(r1, axis=-1, keepdims=True)
-    r2 = d6[..., 3:6]
-    r2 = r2 - np.sum(r1 * r2, axis=-1, keepdims=True) * r1
-    r2 = r2 / np.linalg.norm(r2, axis=-1, keepdims=True)
-    r3 = np.cross(r1, r2)
-    return np.stack([r1, r2, r3], axis=-2)
 
 
 def interpolate_poses(times: ArrayLike, poses: ArrayLike, query: ArrayLike) -> FloatArray:

@@ -25,16 +25,10 @@ from pathlib import Path
 
 import pyarrow as pa
 
+from motiontrans.contract.types import HAND_JOINT_ORDER as HAND_JOINT_ORDER  # the canonical order
+
 INTERIM_FORMAT_VERSION = 1
 
-HAND_JOINT_ORDER: tuple[str, ...] = (
-    "pinky",
-    "ring",
-    "middle",
-    "index",
-    "thumb_bend",
-    "thumb_rotation",
-)
 
 FRAMES_FILE = "frames.parquet"
 IMAGES_FILE = "images.parquet"

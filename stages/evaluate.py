@@ -13,9 +13,9 @@ its clutter).
 
 from __future__ import annotations
 
-from motiontrans.policy.kernels import pin_cpu_kernels
+from motiontrans.policy.kernels import torch_runtime
 
-pin_cpu_kernels()  # before the first import of torch (below): the same float bits on any AVX2 machine
+torch_runtime()  # before the first import of torch (below): the same float bits on any AVX2 machine
 
 import dataclasses  # noqa: E402
 from pathlib import Path  # noqa: E402

@@ -8,9 +8,9 @@ the same shards. ``finetune.from_scratch`` is the paper's from-scratch baseline.
 
 from __future__ import annotations
 
-from motiontrans.policy.kernels import pin_cpu_kernels
+from motiontrans.policy.kernels import torch_runtime
 
-pin_cpu_kernels()  # before the first import of torch (below): the same float bits on any AVX2 machine
+torch_runtime()  # before the first import of torch (below): the same float bits on any AVX2 machine
 
 from pathlib import Path  # noqa: E402
 

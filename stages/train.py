@@ -9,9 +9,9 @@ killed run rerun with the same params continues from ``--state`` (see motiontran
 
 from __future__ import annotations
 
-from motiontrans.policy.kernels import pin_cpu_kernels
+from motiontrans.policy.kernels import torch_runtime
 
-pin_cpu_kernels()  # before the first import of torch (below): the same float bits on any AVX2 machine
+torch_runtime()  # before the first import of torch (below): the same float bits on any AVX2 machine
 
 from pathlib import Path  # noqa: E402
 

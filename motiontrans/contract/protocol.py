@@ -1,6 +1,6 @@
 """The policy server's messages (protocol version 1), declared once for the server and the client.
 
-Every message is a msgpack map (:mod:`motiontrans.deploy.wire`) with a ``type``:
+Every message is a msgpack map (:mod:`motiontrans.contract.wire`) with a ``type``:
 
 - server -> client, once on connect: ``metadata`` -- the policy id, the model card, the
   observation spec, the action spec, the tasks, the message size limit;
@@ -14,20 +14,25 @@ An observation carries the camera frame either raw (``image``: uint8 (H, W, 3), 
 with an image history) or JPEG-compressed (``image_jpeg``: one bytes object per frame, oldest
 first), the wrist poses (T_P, 4, 4) and hand joints (T_P, 6) as float64 in the camera frame and
 model radians, the task and the embodiment. Anything else is an error reply naming the field.
+JPEG frames are decoded by the receiving side's own decoder (:func:`observation_from_wire`'s
+``decode_jpeg``; the server's is OpenCV), so that this module needs numpy alone.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import cv2
 import numpy as np
+from numpy.typing import NDArray
 
-from motiontrans.dataset.schema import STATE_DIM, STATE_NAMES
-from motiontrans.deploy.wire import WireError
-from motiontrans.policy.transforms import ActionChunk, Observation
+from motiontrans.contract.types import STATE_DIM, STATE_NAMES, ActionChunk, Observation
+from motiontrans.contract.wire import WireError
+
+# JPEG bytes -> RGB uint8 (H, W, 3); raises ProtocolError("request.image", ...) on bytes that do not
+# decode.
+JpegDecoder = Callable[[bytes], NDArray[np.uint8]]
 
 PROTOCOL_VERSION = 1
 MAX_IMAGE_SIDE = 4096
@@ -143,21 +148,15 @@ def _raw_image(value: Any, history: int) -> np.ndarray:
     return value
 
 
-def decode_jpeg_rgb(data: bytes) -> np.ndarray:
-    buf = np.frombuffer(data, dtype=np.uint8)
-    bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR) if len(buf) else None
-    if bgr is None:
-        raise ProtocolError("request.image", "image_jpeg: bytes do not decode as a JPEG")
-    return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
-
-
-def _jpeg_image(value: Any, history: int) -> np.ndarray:
+def _jpeg_image(value: Any, history: int, decode_jpeg: JpegDecoder | None) -> np.ndarray:
+    if decode_jpeg is None:
+        raise ProtocolError("request.field", "image_jpeg: this side decodes no JPEG, send raw image")
     frames = [value] if isinstance(value, bytes) else value
     if not isinstance(frames, list) or not all(isinstance(f, bytes) for f in frames):
         raise ProtocolError("request.type", "image_jpeg must be bytes or a list of bytes")
     if len(frames) != history:
         raise ProtocolError("request.shape", f"image_jpeg: expected {history} frame(s), got {len(frames)}")
-    decoded = [decode_jpeg_rgb(f) for f in frames]
+    decoded = [decode_jpeg(f) for f in frames]
     for frame in decoded:
         _check_frame_size(frame.shape, "image_jpeg")
     if len({f.shape for f in decoded}) != 1:
@@ -181,8 +180,11 @@ def observation_to_wire(obs: Observation, *, jpeg_frames: list[bytes] | None = N
     return out
 
 
-def observation_from_wire(data: Any, spec: ObservationSpec) -> Observation:
-    """Check one ``observation`` field against the spec; a :class:`ProtocolError` names the field."""
+def observation_from_wire(
+    data: Any, spec: ObservationSpec, decode_jpeg: JpegDecoder | None = None
+) -> Observation:
+    """Check one ``observation`` field against the spec; a :class:`ProtocolError` names the field.
+    ``decode_jpeg``: how this side decodes ``image_jpeg`` frames (None: it accepts raw frames only)."""
     if not isinstance(data, dict):
         raise ProtocolError("request.type", f"observation must be a map, got {type(data).__name__}")
     extra = sorted(set(data) - {"image", "image_jpeg", "wrist_poses", "hand_joints", "task", "embodiment"})
@@ -200,7 +202,7 @@ def observation_from_wire(data: Any, spec: ObservationSpec) -> Observation:
     if "image" in data:
         image = _raw_image(data["image"], spec.image_history)
     else:
-        image = _jpeg_image(data["image_jpeg"], spec.image_history)
+        image = _jpeg_image(data["image_jpeg"], spec.image_history, decode_jpeg)
     return Observation(image=image, wrist_poses=poses, hand_joints=hand, task=task, embodiment=embodiment)
 
 

@@ -16,7 +16,8 @@
   evaluated tasks (0.66 over the default ones, 1.26 over every task but pouring and unplugging).
 - The rotation limits leave the position alone, and the position limits the orientation: a
   command that only one of them changes keeps the other bit for bit.
-- The hand is clamped to the Inspire model's joint limits (``motiontrans.robots.params``).
+- The hand is clamped to joint limits, by default the Inspire model's (``motiontrans.robots.params``;
+  spelled out here so that the robot side needs no robot model, and a test holds them equal).
 - A command with a NaN or infinite value is refused: the last safe command is held instead.
 
 Defaults: the simulated workspace (``motiontrans.workspace``; the base stands at (0.05, -0.4, 0)
@@ -29,11 +30,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from motiontrans.deploy.robot import RobotCommand
-from motiontrans.geometry import FloatArray, invert
-from motiontrans.robots.params import HAND_JOINT_LOWER, HAND_JOINT_UPPER
+from motiontrans.contract.poses import invert, matrix_from_rotvec, rotvec_from_matrix
+from motiontrans.contract.types import FloatArray, RobotCommand
+
+# The Inspire RH56 model's joint limits (model radians, canonical order): robots.params'.
+INSPIRE_HAND_LOWER: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+INSPIRE_HAND_UPPER: tuple[float, ...] = (1.47, 1.47, 1.47, 1.47, 0.6, 1.308)
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,8 @@ class SafetyConfig:
     # from the episode's start orientation; None: no bound. Below pi / 2, so that the allowed set
     # is geodesically convex and the rate limit's slerp from a safe command stays inside it.
     max_rotation_from_reference_rad: float | None = 1.2
+    hand_lower: tuple[float, ...] = INSPIRE_HAND_LOWER  # model radians, canonical joint order
+    hand_upper: tuple[float, ...] = INSPIRE_HAND_UPPER
 
     def __post_init__(self) -> None:
         if any(lo >= hi for lo, hi in zip(self.workspace_min, self.workspace_max, strict=True)):
@@ -57,6 +62,10 @@ class SafetyConfig:
         bound = self.max_rotation_from_reference_rad
         if bound is not None and not 0 < bound < math.pi / 2:
             raise ValueError("max_rotation_from_reference_rad must be in (0, pi/2) (or null for no bound)")
+        if len(self.hand_lower) != 6 or len(self.hand_upper) != 6:
+            raise ValueError("hand_lower and hand_upper need the 6 hand joints")
+        if any(lo > hi for lo, hi in zip(self.hand_lower, self.hand_upper, strict=True)):
+            raise ValueError("hand_lower must not exceed hand_upper")
 
 
 @dataclass(frozen=True)
@@ -70,8 +79,8 @@ class SafetyBox:
         self.config = config or SafetyConfig()
         self._lo = np.asarray(self.config.workspace_min, dtype=np.float64)
         self._hi = np.asarray(self.config.workspace_max, dtype=np.float64)
-        self._hand_lo = np.asarray(HAND_JOINT_LOWER, dtype=np.float64)
-        self._hand_hi = np.asarray(HAND_JOINT_UPPER, dtype=np.float64)
+        self._hand_lo = np.asarray(self.config.hand_lower, dtype=np.float64)
+        self._hand_hi = np.asarray(self.config.hand_upper, dtype=np.float64)
 
     def clamp(
         self,
@@ -133,9 +142,9 @@ def limit_rotation(R_from: FloatArray, R: FloatArray, max_angle: float) -> tuple
     """``R`` if it is within ``max_angle`` (rad) of ``R_from``, else the rotation that far from
     ``R_from`` on the geodesic towards ``R`` (the relative rotation vector scaled down: slerp, and
     the nearest rotation within the bound); and whether it moved."""
-    relative = Rotation.from_matrix(R_from.T @ R).as_rotvec()
+    relative = rotvec_from_matrix(R_from.T @ R)
     angle = float(np.linalg.norm(relative))
     if angle <= max_angle:
         return R, False
-    step = Rotation.from_rotvec(relative * (max_angle / angle)).as_matrix()
+    step = matrix_from_rotvec(relative * (max_angle / angle))
     return R_from @ step, True

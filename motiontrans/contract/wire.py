@@ -24,6 +24,9 @@ from motiontrans.errors import MotionTransError
 
 NDARRAY_EXT = 1
 MAX_MESSAGE_BYTES = 16 * 1024 * 1024  # default limit; a 640x480 RGB frame is 0.9 MiB
+# A websocket frame over this many times the message limit is refused by the websocket layer
+# itself (close code 1009), on both sides: it cannot be answered without first buffering it whole.
+HARD_LIMIT_FACTOR = 4
 MAX_DEPTH = 32  # nesting of lists/maps; messages of this protocol need 4
 MAX_NDIM = 8
 

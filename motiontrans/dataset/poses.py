@@ -8,7 +8,8 @@ Relative ("chunk-relative") representation, as in the reference implementation:
   pose), hand joints stay absolute;
 - proprio history step h: ``inv(T_t) @ T_h``, so the current step is the identity
   (position 0, rot6d (1, 0, 0, 0, 1, 0)).
-Absolute representation (the "w/ Abs Pose" ablation): the states themselves.
+Absolute representation (the "w/ Abs Pose" ablation): the states themselves. The inverse of each
+representation (a policy's chunk back to absolute actions) is ``motiontrans.contract.actions``.
 """
 
 from __future__ import annotations
@@ -19,44 +20,14 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from motiontrans.dataset.schema import HAND_SLICE, POSITION_SLICE, ROT6D_SLICE, STATE_DIM
-from motiontrans.geometry import invert, matrix_from_rot6d, rot6d_from_matrix
+# States and relative <-> absolute are the contract's (the policy's outputs and the robot side use
+# the same functions); re-exported for the loader's users.
+from motiontrans.contract.poses import absolute_from_relative as absolute_from_relative
+from motiontrans.contract.poses import pose_from_state as pose_from_state
+from motiontrans.contract.poses import relative_states as relative_states
+from motiontrans.contract.poses import state_from_pose as state_from_pose
+from motiontrans.contract.types import FloatArray
 from motiontrans.registry import Registry
-
-FloatArray = NDArray[np.float64]
-
-
-def state_from_pose(T: FloatArray, hand: FloatArray) -> FloatArray:
-    """Pose(s) (..., 4, 4) + hand joints (..., 6) -> states (..., 15)."""
-    T = np.asarray(T, dtype=np.float64)
-    out = np.empty((*T.shape[:-2], STATE_DIM))
-    out[..., POSITION_SLICE] = T[..., :3, 3]
-    out[..., ROT6D_SLICE] = rot6d_from_matrix(T[..., :3, :3])
-    out[..., HAND_SLICE] = hand
-    return out
-
-
-def pose_from_state(state: FloatArray) -> FloatArray:
-    """States (..., 15) -> poses (..., 4, 4) (rot6d re-orthonormalised by Gram-Schmidt)."""
-    state = np.asarray(state, dtype=np.float64)
-    T = np.zeros((*state.shape[:-1], 4, 4))
-    T[..., :3, :3] = matrix_from_rot6d(state[..., ROT6D_SLICE])
-    T[..., :3, 3] = state[..., POSITION_SLICE]
-    T[..., 3, 3] = 1.0
-    return T
-
-
-def relative_states(T_ref: FloatArray, T_seq: FloatArray, hand_seq: FloatArray) -> FloatArray:
-    """``inv(T_ref) @ T_seq`` as states; T_ref (..., 4, 4), T_seq (..., S, 4, 4), hand (..., S, 6)."""
-    rel = np.einsum("...ij,...sjk->...sik", invert(T_ref), T_seq)
-    return state_from_pose(rel, hand_seq)
-
-
-def absolute_from_relative(T_ref: FloatArray, relative: FloatArray) -> FloatArray:
-    """Undo :func:`relative_states`: relative states (..., S, 15) back to absolute states."""
-    T_rel = pose_from_state(relative)
-    T_abs = np.einsum("...ij,...sjk->...sik", np.asarray(T_ref, dtype=np.float64), T_rel)
-    return state_from_pose(T_abs, np.asarray(relative)[..., HAND_SLICE])
 
 
 class PoseInputs(NamedTuple):

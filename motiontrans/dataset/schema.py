@@ -58,14 +58,20 @@ from __future__ import annotations
 
 import pyarrow as pa
 
-from motiontrans.interim import HAND_JOINT_ORDER
+# The state layout and the embodiment codes are the policy socket's too: declared in the contract.
+from motiontrans.contract.types import EMBODIMENTS as EMBODIMENTS
+from motiontrans.contract.types import HAND_NAMES as HAND_NAMES
+from motiontrans.contract.types import HAND_SLICE as HAND_SLICE
+from motiontrans.contract.types import POSITION_NAMES as POSITION_NAMES
+from motiontrans.contract.types import POSITION_SLICE as POSITION_SLICE
+from motiontrans.contract.types import ROT6D_NAMES as ROT6D_NAMES
+from motiontrans.contract.types import ROT6D_SLICE as ROT6D_SLICE
+from motiontrans.contract.types import STATE_DIM as STATE_DIM
+from motiontrans.contract.types import STATE_NAMES as STATE_NAMES
 
 DATASET_FORMAT_VERSION = 3
 PREPARED_FORMAT_VERSION = 3
 DATASET_FORMAT_NAME = "motiontrans-shards"
-
-# Embodiment codes used by the loader (``embodiment`` tensor) and by stats keys.
-EMBODIMENTS: tuple[str, ...] = ("human", "robot")
 
 # --- prepared episode -------------------------------------------------------------------------
 PREPARED_EPISODE_FILE = "episode.json"
@@ -83,18 +89,11 @@ EPISODE_STATS_DIR = "meta/episode_stats"  # <stats_key>.json per distinct episod
 # data/frames.parquet file metadata key: JSON [[stats_key, length], ...] in episode order.
 FRAMES_EPISODES_METADATA = "motiontrans_episode_rows"
 
-# State = wrist pose in the camera frame (position 3 + rot6d 6, first two rotation ROWS) + hand 6.
-POSITION_NAMES: tuple[str, ...] = ("x", "y", "z")
-ROT6D_NAMES: tuple[str, ...] = ("r11", "r12", "r13", "r21", "r22", "r23")
-HAND_NAMES: tuple[str, ...] = tuple(f"hand_{name}" for name in HAND_JOINT_ORDER)
-STATE_NAMES: tuple[str, ...] = POSITION_NAMES + ROT6D_NAMES + HAND_NAMES
-STATE_DIM = len(STATE_NAMES)  # 15
+# State = wrist pose in the camera frame (position 3 + rot6d 6, first two rotation ROWS) + hand 6:
+# STATE_NAMES above.
 # franka_q, 7: the recording format's FRANKA_JOINTS (spelled out so that the dataset format does not
 # import the recording package; a test holds them equal)
 FRANKA_Q_NAMES: tuple[str, ...] = tuple(f"panda_joint{i}" for i in range(1, 8))
-POSITION_SLICE = slice(0, 3)
-ROT6D_SLICE = slice(3, 9)
-HAND_SLICE = slice(9, 15)
 
 # Quantiles of the LeRobot v3 set. The shards' stats.json no longer has them (format 2: they do
 # not merge from per-episode sums); the LeRobot export computes them over what it exports.

@@ -1,10 +1,15 @@
-"""Deployment: a policy server and the robot-side client with chunked execution.
+"""Deployment: the robot side and the policy server, which share only ``motiontrans.contract``.
 
-``wire`` (msgpack + typed numpy arrays), ``protocol`` (the messages), ``session`` (what server and
-in-process use share), ``server`` (``motiontrans serve-policy``), ``client`` (``PolicyLink``:
-served or in-process), ``robot`` (``RobotInterface``, commands, clocks), ``executor`` (chunk
-execution: ensembling, latency compensation, watchdog), ``safety`` (workspace box, hand limits),
-``loop`` (the 20 Hz control loop), ``real`` (the real-robot adapter skeleton), ``recording``
-(rollouts as format-1 robot recordings), ``sheet`` (real-robot rubric sheets, ``eval-sheet``).
+- :mod:`.robot` -- what runs on the robot PC: ``client`` (``PolicyLink``, ``RemotePolicy``),
+  ``robot`` (``RobotInterface``, clocks, camera intrinsics), ``executor`` (chunk execution:
+  ensembling, latency compensation, watchdog), ``loop`` (the 20 Hz control loop through the safety
+  box), ``real`` (the real-robot adapter skeleton), ``recording`` (rollouts as format-1 robot
+  recordings). It imports the contract and no policy: ``pip install motiontrans[robot]`` is enough
+  (``motiontrans[robot-record]`` adds what the recorder and JPEG frames need).
+- :mod:`.serve` -- what loads the model: ``server`` (``motiontrans serve-policy``), ``session``
+  (what server and in-process use share), ``local`` (``LocalPolicy``: in-process), ``process``
+  (``serve-policy`` as a child process), ``config`` (its settings, without torch).
+
+Real-robot rubric sheets (``eval-sheet``) are the evaluation's: ``motiontrans.evaluate.sheet``.
 See ``docs/deployment.md``.
 """

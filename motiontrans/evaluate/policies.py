@@ -1,7 +1,7 @@
 """Policies behind one interface, chosen by name from :data:`POLICIES`.
 
-Every policy reaches the control loop (``motiontrans.deploy.loop``) as a
-:class:`~motiontrans.deploy.client.PolicyLink`: observations in
+Every policy reaches the control loop (``motiontrans.deploy.robot.loop``) as a
+:class:`~motiontrans.deploy.robot.client.PolicyLink`: observations in
 (:class:`~motiontrans.policy.transforms.Observation`: camera frame, wrist poses and hand joints at
 the policy rate), chunks of absolute states (T, 15) in the camera frame out.
 
@@ -31,14 +31,15 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from motiontrans.contract.protocol import ActionSpec, ObservationSpec
+from motiontrans.contract.types import ActionChunk, Observation
 from motiontrans.dataset.poses import pose_from_state, state_from_pose
 from motiontrans.dataset.schema import EMBODIMENTS, HAND_SLICE
-from motiontrans.deploy.client import LocalPolicy, Plan, PolicyLink, RemotePolicy
-from motiontrans.deploy.protocol import ActionSpec, ObservationSpec
+from motiontrans.deploy.robot.client import Plan, PolicyLink, RemotePolicy
+from motiontrans.deploy.serve.local import LocalPolicy
 from motiontrans.errors import ConfigError
 from motiontrans.evaluate.sim_robot import SimRobot
 from motiontrans.geometry import FloatArray
-from motiontrans.policy.transforms import ActionChunk, Observation
 from motiontrans.registry import Registry
 from motiontrans.sim.env import Episode
 

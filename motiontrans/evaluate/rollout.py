@@ -1,5 +1,5 @@
 """One rollout: a policy drives ``MotionTrans-v0`` through the deployment's control loop
-(``motiontrans.deploy.loop.ControlLoop``: chunk executor, safety box, watchdog) on virtual time,
+(``motiontrans.deploy.robot.loop.ControlLoop``: chunk executor, safety box, watchdog) on virtual time,
 with the sync planner, until success or the time limit (or, with the env's ``on_unreachable: stop``,
 an unreachable command); the task's rubric scores the trace; the trace also gives the rollout's
 release height (``metrics.release_height``). The outcome counts the ticks the safety box changed
@@ -18,8 +18,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from motiontrans.deploy.loop import ControlLoop, EpisodeLog, LoopConfig
-from motiontrans.deploy.robot import ManualClock
+from motiontrans.deploy.robot.loop import ControlLoop, EpisodeLog, LoopConfig
+from motiontrans.deploy.robot.robot import ManualClock
 from motiontrans.errors import MotionTransError
 from motiontrans.evaluate.metrics import RolloutOutcome, release_height
 from motiontrans.evaluate.policies import EvaluationPolicy

@@ -47,10 +47,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pyarrow as pa
 
-from motiontrans.deploy.executor import ExecutorConfig
-from motiontrans.deploy.loop import LoopConfig
-from motiontrans.deploy.safety import SafetyConfig
-from motiontrans.deploy.serve_process import PolicyServerProcess
+from motiontrans.contract.safety import SafetyConfig
+from motiontrans.deploy.robot.executor import ExecutorConfig
+from motiontrans.deploy.robot.loop import LoopConfig
+from motiontrans.deploy.serve.process import PolicyServerProcess
 from motiontrans.errors import ConfigError
 from motiontrans.evaluate.metrics import RolloutOutcome, write_bar_plot, write_metrics
 from motiontrans.evaluate.policies import (
@@ -66,6 +66,7 @@ from motiontrans.evaluate.recording import FrameSampler, RolloutRecorder, Sinks,
 from motiontrans.evaluate.rollout import RolloutResult, run_rollout
 from motiontrans.evaluate.sim_robot import SimRobot
 from motiontrans.io import write_bytes_atomic
+from motiontrans.policy.kernels import torch_runtime, torch_threads
 
 if TYPE_CHECKING:
     from motiontrans.evaluate.labels import LabelDataset, LabelSource
@@ -349,25 +350,14 @@ class _Worker:
 _WORKER: _Worker | None = None
 
 
-@contextlib.contextmanager
-def one_torch_thread() -> Iterator[None]:
-    """torch on one thread while inside: one core per worker (the pool is the parallelism), and
-    the numbers a policy server on one thread (``serve-policy --threads 1``) gives, bit for bit."""
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
+# torch on one thread: one core per worker (the pool is the parallelism), and the numbers a policy
+# server on one thread (``serve-policy --threads 1``) gives, bit for bit.
+EVALUATION_TORCH_THREADS = 1
 
 
 def _init(config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
     global _WORKER
-    import torch
-
-    torch.set_num_threads(1)  # as one_torch_thread, for the worker process's lifetime
+    torch_runtime(EVALUATION_TORCH_THREADS)  # for the worker process's lifetime
     _WORKER = _Worker(config, spec, out_dir)
 
 
@@ -412,7 +402,7 @@ def run_jobs(
 ) -> Iterator[JobResult]:
     """Every rollout, in (task, index) order whatever the worker count."""
     if config.workers == 1 or len(todo) <= 1:
-        with one_torch_thread():
+        with torch_threads(EVALUATION_TORCH_THREADS):
             worker = _Worker(config, spec, out_dir)
             try:
                 yield from (worker.run(job) for job in todo)

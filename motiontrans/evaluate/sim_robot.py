@@ -1,5 +1,5 @@
 """The simulated Franka + Inspire as a :class:`~motiontrans.deploy.robot.RobotInterface`, so that the
-sim evaluation drives it with the deployment's control loop (``motiontrans.deploy.loop``): the
+sim evaluation drives it with the deployment's control loop (``motiontrans.deploy.robot.loop``): the
 code that runs on the lab's robot is the code the evaluation tests.
 
 - ``reset(task, seed)``: ``MotionTransEnv.reset`` of evaluation arrangement ``seed`` (with the
@@ -22,8 +22,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from motiontrans.contract.types import RobotCommand, RobotFrame
 from motiontrans.dataset.poses import state_from_pose
-from motiontrans.deploy.robot import RobotCommand, RobotFrame
 from motiontrans.errors import ConfigError
 from motiontrans.evaluate.metrics import RolloutOutcome
 from motiontrans.geometry import invert

@@ -1,7 +1,9 @@
 """Observation -> model inputs, and model outputs -> absolute actions, through the SAME functions
 the loader uses: the prepare stage's crop/resize + JPEG (``dataset.images.ImageTransform``), the
-pose representation (``dataset.poses.POSE_REPRESENTATIONS``: relative poses + rot6d) and the
-normalisers (``dataset.normalize.Affine``). Their state comes from the checkpoint.
+pose representation (``dataset.poses.POSE_REPRESENTATIONS``: relative poses + rot6d; its inverse
+``contract.actions``) and the normalisers (``dataset.normalize.Affine``). Their state comes from the
+checkpoint. :class:`Observation` and :class:`ActionChunk` are the contract's
+(``motiontrans.contract.types``).
 
 A run-time frame goes through the same JPEG round trip as the training frames (the prepare stage
 stored JPEG q90 and the loader decodes it), so the network sees the same pixels for the same scene.
@@ -9,7 +11,7 @@ stored JPEG q90 and the loader decodes it), so the network sees the same pixels 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,49 +20,12 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from motiontrans.contract.actions import absolute_chunk
+from motiontrans.contract.types import EMBODIMENTS, ActionChunk, FloatArray, Observation
 from motiontrans.dataset.images import ImageTransform, decode_rgb_into
 from motiontrans.dataset.normalize import Affine
-from motiontrans.dataset.poses import (
-    POSE_REPRESENTATIONS,
-    PoseInputs,
-    absolute_from_relative,
-    pose_from_state,
-)
-from motiontrans.dataset.schema import EMBODIMENTS, HAND_SLICE
+from motiontrans.dataset.poses import POSE_REPRESENTATIONS, PoseInputs
 from motiontrans.errors import ConfigError
-
-FloatArray = NDArray[np.float64]
-
-# Inverse of each pose representation: (current pose (B, 4, 4), represented chunk (B, T, 15)) ->
-# absolute states (B, T, 15).
-ABSOLUTE_FROM: dict[str, Callable[[FloatArray, FloatArray], FloatArray]] = {
-    "relative": absolute_from_relative,
-    "absolute": lambda T_current, states: np.asarray(states, dtype=np.float64),
-}
-
-
-@dataclass(frozen=True)
-class Observation:
-    """What a robot has at run time.
-
-    ``image``: the raw camera frame, RGB uint8 (H, W, 3), any size (the crop scales with it), or
-    (T_I, H, W, 3) oldest first when the policy uses an image history. ``wrist_poses``: the
-    wrist (hand base) pose in the camera frame, (T_P, 4, 4) oldest first, the last one current.
-    ``hand_joints``: the 6 hand joints (radians) at the same steps, (T_P, 6).
-    """
-
-    image: NDArray[np.uint8]
-    wrist_poses: FloatArray
-    hand_joints: FloatArray
-    task: str
-    embodiment: str = "robot"
-
-
-@dataclass(frozen=True)
-class ActionChunk:
-    wrist_poses: FloatArray  # (T_A, 4, 4), camera frame, absolute
-    hand_joints: FloatArray  # (T_A, 6)
-    states: FloatArray  # (T_A, 15): position, rot6d, hand
 
 
 def affine_to_json(affine: Affine) -> dict[str, Any]:
@@ -140,7 +105,4 @@ class PolicyTransform:
         represented = self.action_normalizer.unnormalize(
             np.asarray(normalized, dtype=np.float64)[None], codes
         )
-        states = ABSOLUTE_FROM[self.pose](np.asarray(current_pose, dtype=np.float64)[None], represented)[0]
-        return ActionChunk(
-            wrist_poses=pose_from_state(states), hand_joints=states[:, HAND_SLICE].copy(), states=states
-        )
+        return absolute_chunk(self.pose, current_pose, represented[0])

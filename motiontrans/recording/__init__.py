@@ -5,10 +5,12 @@ See ``docs/recording-format.md``; the format itself is declared in :mod:`.schema
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from motiontrans.recording.schema import FORMAT_VERSION, ChArUcoBoard, SessionKind, SessionMeta
-from motiontrans.recording.writer import SessionWriter
+
+if TYPE_CHECKING:  # typed as before for mypy; imported on first use (below)
+    from motiontrans.recording.writer import SessionWriter
 
 __all__ = [
     "FORMAT_VERSION",
@@ -23,6 +25,7 @@ __all__ = [
 ]
 
 _LAZY = {
+    "SessionWriter": "motiontrans.recording.writer",
     "read_session": "motiontrans.recording.reader",
     "Session": "motiontrans.recording.reader",
     "validate_file": "motiontrans.recording.validate",
@@ -31,8 +34,9 @@ _LAZY = {
 
 
 def __getattr__(name: str) -> Any:
-    # The reader and validator are imported on first use: writers (simulators, recorders) do not
-    # pay for them.
+    # The writer, reader and validator are imported on first use: writers (simulators, recorders)
+    # do not pay for the reader, and a user of the schema alone (the robot side's unit conversions)
+    # needs neither MCAP nor protobuf.
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

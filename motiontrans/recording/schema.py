@@ -20,7 +20,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import ArrayLike
 
-from motiontrans.geometry import FloatArray
+from motiontrans.contract.types import FloatArray
 
 FORMAT_VERSION: Final = "1"
 

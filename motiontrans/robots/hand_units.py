@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from motiontrans.geometry import FloatArray
+from motiontrans.contract.types import FloatArray
 from motiontrans.recording.schema import INSPIRE_SERVO_MAX, inspire_rad_to_servo, inspire_servo_to_rad
 from motiontrans.robots.params import HAND_JOINT_LOWER, HAND_JOINT_UPPER
 

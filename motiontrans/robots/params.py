@@ -36,7 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from motiontrans.geometry import FloatArray
+from motiontrans.contract.poses import invert
+from motiontrans.contract.types import FloatArray
 from motiontrans.robots.portable import matmul
 
 Vec3 = tuple[float, float, float]
@@ -311,8 +312,6 @@ def hand_base_from_flange(T_world_flange: FloatArray) -> FloatArray:
 
 def flange_from_hand_base(T_world_handbase: FloatArray) -> FloatArray:
     """``T_world_flange`` for hand base pose(s) (..., 4, 4)."""
-    from motiontrans.geometry import invert
-
     return matmul(T_world_handbase, invert(T_FLANGE_HANDBASE))
 
 

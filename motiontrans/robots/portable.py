@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from motiontrans.geometry import FloatArray
+from motiontrans.contract.types import FloatArray
 
 
 def dot(a: ArrayLike, b: ArrayLike) -> float:

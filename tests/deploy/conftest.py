@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from motiontrans.contract.types import Observation
 from motiontrans.dataset.loader import LoaderConfig, ShardDataset
 from motiontrans.dataset.prepare import prepare_session, write_prepared
 from motiontrans.dataset.shards import ShardsConfig, build_shards
-from motiontrans.deploy.client import LocalPolicy
-from motiontrans.policy.transforms import Observation
+from motiontrans.deploy.serve.local import LocalPolicy
 from motiontrans.testing.dataset import textured_image, write_session
 from tests.policy.conftest import SMALL, TINY
 from tests.policy.helpers import write_random_checkpoint

@@ -7,12 +7,12 @@ from typing import Any
 
 import numpy as np
 
+from motiontrans.contract.protocol import ActionSpec, ObservationSpec
+from motiontrans.contract.types import ActionChunk, Observation, RobotCommand, RobotFrame
 from motiontrans.dataset.poses import pose_from_state
 from motiontrans.dataset.schema import STATE_DIM
-from motiontrans.deploy.client import Plan, PolicyServerError
-from motiontrans.deploy.protocol import ActionSpec, ObservationSpec
-from motiontrans.deploy.robot import ManualClock, RobotCommand, RobotFrame
-from motiontrans.policy.transforms import ActionChunk, Observation
+from motiontrans.deploy.robot.client import Plan, PolicyServerError
+from motiontrans.deploy.robot.robot import ManualClock
 
 IDENTITY_ROT6D = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 START = np.array([0.4, 0.3, 0.2])  # in the box of the default safety config (T_base_camera = I)

@@ -10,6 +10,8 @@ import sys
 import threading
 from pathlib import Path
 
+from motiontrans.policy.kernels import child_kernel_environment
+
 ROOT = Path(__file__).resolve().parents[2]
 READY_TIMEOUT_S = 120.0  # generous: imports torch on a loaded 2-core machine; never a timing assertion
 
@@ -17,7 +19,8 @@ READY_TIMEOUT_S = 120.0  # generous: imports torch on a loaded 2-core machine; n
 class ServerProcess:
     def __init__(self, model: Path, *, env: dict[str, str] | None = None) -> None:
         cmd = [sys.executable, "-m", "commands.cli", "serve-policy", "--model", str(model), "--port", "0"]
-        full_env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
+        # The server runs the test process's torch kernels (serve-policy pins them otherwise).
+        full_env = {**os.environ, "PYTHONPATH": str(ROOT), **child_kernel_environment(), **(env or {})}
         self.proc = subprocess.Popen(
             cmd, cwd=ROOT, env=full_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
         )

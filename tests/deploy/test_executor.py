@@ -8,9 +8,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from motiontrans.contract.protocol import ActionSpec
 from motiontrans.dataset.poses import pose_from_state
-from motiontrans.deploy.executor import ChunkExecutor, ExecutorConfig, ensemble_weights
-from motiontrans.deploy.protocol import ActionSpec
+from motiontrans.deploy.robot.executor import ChunkExecutor, ExecutorConfig, ensemble_weights
 from tests.deploy.fakes import chunk_states, state
 
 SPEC = ActionSpec(horizon=16, start=1)
@@ -147,8 +147,8 @@ def test_config_checks() -> None:
 
 
 def test_the_commanded_anchor_reads_the_set_point_the_robot_accepted() -> None:
-    from motiontrans.deploy.executor import ANCHORS
-    from motiontrans.deploy.robot import RobotCommand, RobotFrame
+    from motiontrans.contract.types import RobotCommand, RobotFrame
+    from motiontrans.deploy.robot.executor import ANCHORS
 
     measured, sent, accepted = (np.eye(4) for _ in range(3))
     measured[0, 3], sent[0, 3], accepted[0, 3] = 0.1, 2.0, 0.12

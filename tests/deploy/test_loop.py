@@ -8,10 +8,10 @@ import threading
 import numpy as np
 import pytest
 
-from motiontrans.deploy.executor import ExecutorConfig
-from motiontrans.deploy.loop import ControlLoop, LoopConfig, PlanRequest, ThreadedPlanner
-from motiontrans.deploy.robot import ManualClock
-from motiontrans.deploy.safety import SafetyConfig
+from motiontrans.contract.safety import SafetyConfig
+from motiontrans.deploy.robot.executor import ExecutorConfig
+from motiontrans.deploy.robot.loop import ControlLoop, LoopConfig, PlanRequest, ThreadedPlanner
+from motiontrans.deploy.robot.robot import ManualClock
 from tests.deploy.conftest import observation
 from tests.deploy.fakes import START, FakePolicy, FakeRobot
 

@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motiontrans.deploy.loop import ControlLoop
-from motiontrans.deploy.real import ArmState, RealRobot
-from motiontrans.deploy.recording import CameraInfo, RolloutFacts, RolloutRecorder
-from motiontrans.deploy.robot import ManualClock, RobotCommand
+from motiontrans.contract.types import RobotCommand
+from motiontrans.deploy.robot.loop import ControlLoop
+from motiontrans.deploy.robot.real import ArmState, RealRobot
+from motiontrans.deploy.robot.recording import RolloutFacts, RolloutRecorder
+from motiontrans.deploy.robot.robot import CameraInfo, ManualClock
 from motiontrans.geometry import invert
 from motiontrans.recording import validate_file
 from motiontrans.robots.params import HAND_JOINT_UPPER, T_FLANGE_HANDBASE

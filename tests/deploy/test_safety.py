@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from motiontrans.deploy.robot import RobotCommand
-from motiontrans.deploy.safety import SafetyBox, SafetyConfig
+from motiontrans.contract.safety import SafetyBox, SafetyConfig
+from motiontrans.contract.types import RobotCommand
 from motiontrans.robots.params import HAND_JOINT_UPPER
 
 # The camera 1 m above the base origin, looking down (camera z = base -z, camera x = base y).

@@ -14,12 +14,14 @@ import pytest
 from websockets.exceptions import ConnectionClosedOK, InvalidStatus
 from websockets.sync.client import connect
 
-from motiontrans.deploy.client import LocalPolicy, PolicyServerError, RemotePolicy
-from motiontrans.deploy.loop import ControlLoop
-from motiontrans.deploy.protocol import PROTOCOL_VERSION, observation_to_wire
-from motiontrans.deploy.robot import ManualClock
-from motiontrans.deploy.server import TOKEN_ENV, PolicyServer, ServeConfig, ServerThread
-from motiontrans.deploy.wire import MAX_MESSAGE_BYTES, pack, unpack
+from motiontrans.contract.protocol import PROTOCOL_VERSION, observation_to_wire
+from motiontrans.contract.wire import MAX_MESSAGE_BYTES, pack, unpack
+from motiontrans.deploy.robot.client import PolicyServerError, RemotePolicy
+from motiontrans.deploy.robot.loop import ControlLoop
+from motiontrans.deploy.robot.robot import ManualClock
+from motiontrans.deploy.serve.config import TOKEN_ENV, ServeConfig
+from motiontrans.deploy.serve.local import LocalPolicy
+from motiontrans.deploy.serve.server import PolicyServer, ServerThread
 from tests.deploy.conftest import observation
 from tests.deploy.fakes import FakeRobot
 from tests.deploy.helpers import ServerProcess

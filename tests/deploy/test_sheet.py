@@ -11,10 +11,10 @@ import pytest
 from typer.testing import CliRunner
 
 from commands.cli import app
-from motiontrans.deploy.loop import ControlLoop
-from motiontrans.deploy.recording import CameraInfo, RolloutFacts, RolloutRecorder
-from motiontrans.deploy.robot import ManualClock
-from motiontrans.deploy.sheet import check_sheet, rubric_sheet
+from motiontrans.deploy.robot.loop import ControlLoop
+from motiontrans.deploy.robot.recording import RolloutFacts, RolloutRecorder
+from motiontrans.deploy.robot.robot import CameraInfo, ManualClock
+from motiontrans.evaluate.sheet import check_sheet, rubric_sheet
 from motiontrans.recording import read_session, validate_file
 from motiontrans.sim.tasks import TASKS
 from tests.deploy.fakes import FakePolicy, FakeRobot

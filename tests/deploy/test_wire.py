@@ -6,7 +6,7 @@ import msgpack
 import numpy as np
 import pytest
 
-from motiontrans.deploy.wire import ALLOWED_DTYPES, MAX_DEPTH, NDARRAY_EXT, WireError, pack, unpack
+from motiontrans.contract.wire import ALLOWED_DTYPES, MAX_DEPTH, NDARRAY_EXT, WireError, pack, unpack
 
 
 @pytest.mark.parametrize("dtype", sorted(ALLOWED_DTYPES))

@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from motiontrans.dataset.poses import state_from_pose
-from motiontrans.deploy.client import PolicyLink
+from motiontrans.deploy.robot.client import PolicyLink
 from motiontrans.evaluate.policies import PolicySpec, SimPolicyLink, make_policy
 from motiontrans.evaluate.recording import RolloutRecorder
 from motiontrans.evaluate.rollout import run_rollout

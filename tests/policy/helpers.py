@@ -9,6 +9,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import torch
 
+from motiontrans.contract.types import Observation
 from motiontrans.dataset.images import decode_bgr
 from motiontrans.dataset.loader import ShardDataset
 from motiontrans.dataset.prepare import PrepareConfig
@@ -17,7 +18,6 @@ from motiontrans.io import atomic_dir
 from motiontrans.policy.checkpoint import write_policy_files
 from motiontrans.policy.config import PolicyConfig
 from motiontrans.policy.policy import build_model, policy_metadata
-from motiontrans.policy.transforms import Observation
 
 
 def raw_observation(dataset: ShardDataset, sample: int, ingest_root: Path) -> Observation:

@@ -1,6 +1,10 @@
 """The robot side's view of a policy: :class:`PolicyLink`, served (:class:`RemotePolicy`, over the
-websockets protocol) or in-process (:class:`LocalPolicy`), with the same interface and, for the
-same seed and observations, the same chunks.
+websockets protocol) or in-process (``motiontrans.deploy.serve.local.LocalPolicy``, which loads the
+model and so lives on the server side), with the same interface and, for the same seed and
+observations, the same chunks.
+
+Imports the contract, numpy and websockets only (a robot PC installs ``motiontrans[robot]``).
+Sending JPEG frames (``jpeg_quality``) needs OpenCV too (``motiontrans[robot-record]``).
 """
 
 from __future__ import annotations
@@ -8,26 +12,21 @@ from __future__ import annotations
 import contextlib
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Protocol
 
-import cv2
 import numpy as np
 from websockets.sync.client import ClientConnection, connect
 
-from motiontrans.deploy.protocol import (
+from motiontrans.contract.protocol import (
     PROTOCOL_VERSION,
     ActionSpec,
     ObservationSpec,
     chunk_from_wire,
     observation_to_wire,
 )
-from motiontrans.deploy.server import HARD_LIMIT_FACTOR
-from motiontrans.deploy.session import PolicySession, metadata_message, policy_id, read_card
-from motiontrans.deploy.wire import MAX_MESSAGE_BYTES, WireError, pack, unpack
+from motiontrans.contract.types import ActionChunk, Observation
+from motiontrans.contract.wire import HARD_LIMIT_FACTOR, MAX_MESSAGE_BYTES, WireError, pack, unpack
 from motiontrans.errors import MotionTransError
-from motiontrans.policy.policy import Policy
-from motiontrans.policy.transforms import ActionChunk, Observation
 
 
 class PolicyServerError(MotionTransError):
@@ -59,41 +58,11 @@ class PolicyLink(Protocol):
     def close(self) -> None: ...
 
 
-class LocalPolicy:
-    """A checkpoint loaded in this process, behind the :class:`PolicyLink` interface."""
-
-    def __init__(self, policy: Policy, metadata: dict[str, Any]) -> None:
-        self.metadata = metadata
-        self._session = PolicySession(policy)
-
-    @classmethod
-    def from_checkpoint(cls, model_dir: Path | str) -> LocalPolicy:
-        policy = Policy.from_checkpoint(model_dir)
-        meta = metadata_message(
-            policy,
-            policy_id=policy_id(model_dir),
-            model_card=read_card(model_dir),
-            max_message_bytes=MAX_MESSAGE_BYTES,
-        )
-        return cls(policy, meta)
-
-    @property
-    def action_spec(self) -> ActionSpec:
-        return ActionSpec.from_wire(self.metadata["action"])
-
-    def reset(self, seed: int) -> None:
-        self._session.reset(seed)
-
-    def infer(self, obs: Observation) -> Plan:
-        start = time.perf_counter()
-        chunk, infer_ms = self._session.act(obs)
-        return Plan(chunk, {"infer_ms": infer_ms, "round_trip_ms": (time.perf_counter() - start) * 1e3})
-
-    def close(self) -> None:
-        pass
-
-
 def encode_jpeg_rgb(image: np.ndarray, quality: int = 90) -> bytes:
+    """An RGB frame as JPEG bytes. OpenCV is imported here, not with the module: it is an optional
+    dependency of the robot side (only a client that compresses its frames needs it)."""
+    import cv2
+
     ok, buf = cv2.imencode(
         ".jpg",
         cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR),

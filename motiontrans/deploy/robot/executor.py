@@ -41,11 +41,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from motiontrans.dataset.poses import pose_from_state, state_from_pose
-from motiontrans.dataset.schema import HAND_SLICE, STATE_DIM
-from motiontrans.deploy.protocol import ActionSpec
-from motiontrans.deploy.robot import RobotCommand, RobotFrame
-from motiontrans.geometry import FloatArray
+from motiontrans.contract.poses import pose_from_state, state_from_pose
+from motiontrans.contract.protocol import ActionSpec
+from motiontrans.contract.types import HAND_SLICE, STATE_DIM, FloatArray, RobotCommand, RobotFrame
 from motiontrans.registry import Registry
 
 

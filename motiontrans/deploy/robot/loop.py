@@ -1,5 +1,6 @@
 """The robot-side control loop: a :class:`RobotInterface` driven at 20 Hz from a :class:`PolicyLink`
-through the :class:`~motiontrans.deploy.executor.ChunkExecutor` and the safety box.
+through the :class:`~motiontrans.deploy.robot.executor.ChunkExecutor` and the safety box
+(:mod:`motiontrans.contract.safety`).
 
 Per control tick ``n``: wait for the tick's time on the injected clock (ticks that went by while
 the loop was blocked are skipped, never replayed), observe, take in any answered plan, send a new
@@ -27,12 +28,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from motiontrans.deploy.client import Plan, PolicyLink
-from motiontrans.deploy.executor import ANCHORS, ChunkExecutor, ExecutorConfig, command_from_state
-from motiontrans.deploy.robot import Clock, RobotCommand, RobotFrame, RobotInterface
-from motiontrans.deploy.safety import SafetyBox, SafetyConfig
+from motiontrans.contract.safety import SafetyBox, SafetyConfig
+from motiontrans.contract.types import Observation, RobotCommand, RobotFrame
+from motiontrans.deploy.robot.client import Plan, PolicyLink
+from motiontrans.deploy.robot.executor import ANCHORS, ChunkExecutor, ExecutorConfig, command_from_state
+from motiontrans.deploy.robot.robot import Clock, RobotInterface
 from motiontrans.errors import MotionTransError
-from motiontrans.policy.transforms import Observation
 from motiontrans.registry import Registry
 
 

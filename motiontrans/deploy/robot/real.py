@@ -1,4 +1,4 @@
-"""The real Franka + Inspire behind :class:`~motiontrans.deploy.robot.RobotInterface`: a skeleton
+"""The real Franka + Inspire behind :class:`~motiontrans.deploy.robot.robot.RobotInterface`: a skeleton
 that converts between the policy's frame/units and three drivers a lab wires in (no driver ships
 here; ``docs/deployment.md`` says what each must do):
 
@@ -23,9 +23,9 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from motiontrans.deploy.recording import CameraInfo
-from motiontrans.deploy.robot import Clock, RobotCommand, RobotFrame
-from motiontrans.geometry import FloatArray, invert
+from motiontrans.contract.poses import invert
+from motiontrans.contract.types import FloatArray, RobotCommand, RobotFrame
+from motiontrans.deploy.robot.robot import CameraInfo, Clock
 from motiontrans.recording.schema import INSPIRE_SERVO_MAX
 from motiontrans.robots.hand_units import model_q_from_servo, servo_from_model_q
 from motiontrans.robots.params import flange_from_hand_base, hand_base_from_flange

@@ -19,9 +19,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from motiontrans.deploy.loop import EpisodeLog
-from motiontrans.deploy.robot import RobotCommand, RobotFrame
-from motiontrans.geometry import FloatArray
+from motiontrans.contract.types import FloatArray, RobotCommand, RobotFrame
+from motiontrans.deploy.robot.loop import EpisodeLog
+from motiontrans.deploy.robot.robot import CameraInfo
 from motiontrans.recording import SessionMeta, SessionWriter
 from motiontrans.robots.hand_units import hardware_rad_from_model_q
 from motiontrans.robots.params import flange_from_hand_base
@@ -29,15 +29,6 @@ from motiontrans.robots.params import flange_from_hand_base
 TICK_NS = 50_000_000  # 20 Hz
 START_NS = 1_000_000_000  # recordings start at 1 s (the writer needs no wall clock)
 RECORDING_SUFFIX = ".mcap"
-
-
-@dataclass(frozen=True)
-class CameraInfo:
-    K: FloatArray  # (3, 3)
-    D: FloatArray  # (5,) plumb_bob
-    width: int
-    height: int
-    serial: str
 
 
 @dataclass(frozen=True)
@@ -78,7 +69,7 @@ def _base_flange(T_base_camera: FloatArray, T_camera_wrist: FloatArray) -> Float
 
 
 class RolloutRecorder:
-    """A :class:`~motiontrans.deploy.loop.TickSink` writing one rollout; ``finish`` closes the file
+    """A :class:`~motiontrans.deploy.robot.loop.TickSink` writing one rollout; ``finish`` closes the file
     (atomically: an aborted rollout leaves no file)."""
 
     wants_images = True

@@ -1,4 +1,5 @@
 """What the control loop needs of a robot (:class:`RobotInterface`) and of time (:class:`Clock`).
+The frame and the command it exchanges are the contract's (``motiontrans.contract.types``).
 
 The simulated robot of the evaluation and the real Franka + Inspire implement the same three
 calls, so the loop that runs on the lab's robot is the loop the sim evaluation tests. Poses are in
@@ -16,41 +17,18 @@ import time
 from dataclasses import dataclass
 from typing import Protocol
 
-import numpy as np
-from numpy.typing import NDArray
-
-from motiontrans.geometry import FloatArray
+from motiontrans.contract.types import FloatArray, RobotCommand, RobotFrame
 
 
 @dataclass(frozen=True)
-class RobotFrame:
-    """One sample of the robot: ``image`` (RGB uint8 (H, W, 3), or None when not asked for),
-    ``wrist_pose`` (4, 4) hand base in the camera frame, ``hand_joints`` (6,) model radians,
-    ``T_base_camera`` (4, 4) the camera in the robot base, ``t`` the robot clock (s); the arm's
-    measured joints ``arm_q`` / ``arm_dq`` (7,) where the robot reports them (recordings need them).
-    ``commanded_wrist_pose`` (4, 4): the set-point the arm is servoing to, as the robot accepted it
-    (its own reach limits applied; a Franka reports it as ``O_T_EE_c``), where the robot reports it:
-    the ``commanded`` anchor reads it, so an out-of-reach command that the robot clamped is not
-    built upon (None: the last command sent stands for it)."""
+class CameraInfo:
+    """The camera's intrinsics, as a calibration gives them (the real adapter and the recorder)."""
 
-    t: float
-    image: NDArray[np.uint8] | None
-    wrist_pose: FloatArray
-    hand_joints: FloatArray
-    T_base_camera: FloatArray
-    arm_q: FloatArray | None = None
-    arm_dq: FloatArray | None = None
-    commanded_wrist_pose: FloatArray | None = None
-
-
-@dataclass(frozen=True)
-class RobotCommand:
-    """A set-point for one control tick, in the frame of :class:`RobotFrame`. ``hold``: the
-    watchdog's command (the last safe one repeated, no fresh action was available)."""
-
-    wrist_pose: FloatArray
-    hand_joints: FloatArray
-    hold: bool = False
+    K: FloatArray  # (3, 3)
+    D: FloatArray  # (5,) plumb_bob
+    width: int
+    height: int
+    serial: str
 
 
 class RobotInterface(Protocol):

@@ -9,6 +9,7 @@ SIGTERM (the server's clean shutdown).
 
 from __future__ import annotations
 
+import os
 import queue
 import re
 import subprocess
@@ -17,6 +18,7 @@ import threading
 from pathlib import Path
 
 from motiontrans.errors import MotionTransError
+from motiontrans.policy.kernels import child_kernel_environment
 
 READY_TIMEOUT_S = 180.0  # imports torch and loads a checkpoint, on a loaded machine
 STOP_TIMEOUT_S = 60.0
@@ -59,8 +61,11 @@ class PolicyServerProcess:
         self._lines: queue.Queue[str | None] = queue.Queue()
 
     def start(self, timeout: float = READY_TIMEOUT_S) -> PolicyServerProcess:
+        # The child runs this process's torch kernels (pinned or not), so that its chunks are the
+        # in-process ones bit for bit.
+        env = {**os.environ, **child_kernel_environment()}
         self._proc = subprocess.Popen(
-            self.command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+            self.command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
         )
         threading.Thread(target=self._pump, name="serve-policy-output", daemon=True).start()
         while True:

@@ -7,6 +7,7 @@
   Requests of one connection are served one at a time; inference runs in one worker thread, so the
   requests of several clients queue for the model while the event loop keeps reading and answering
   malformed ones.
+- ``image_jpeg`` frames are decoded with OpenCV (:func:`decode_jpeg_rgb`).
 - A malformed, oversized (over ``max_message_bytes``) or wrong-shaped request gets an ``error``
   reply and the connection stays open. A frame over ``HARD_LIMIT_FACTOR`` times the limit is
   refused by the websocket layer itself (close code 1009): it cannot be answered without first
@@ -25,15 +26,18 @@ import http
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
+import cv2
+import numpy as np
+from numpy.typing import NDArray
 from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
-from motiontrans.deploy.protocol import (
+from motiontrans.contract.protocol import (
     ObservationSpec,
+    ProtocolError,
     chunk_to_wire,
     error_reply,
     observation_from_wire,
@@ -41,29 +45,20 @@ from motiontrans.deploy.protocol import (
     request_type,
     reset_seed,
 )
-from motiontrans.deploy.session import PolicySession
-from motiontrans.deploy.wire import MAX_MESSAGE_BYTES, WireError, pack, unpack
+from motiontrans.contract.wire import HARD_LIMIT_FACTOR, WireError, pack, unpack
+from motiontrans.deploy.serve.config import ServeConfig
+from motiontrans.deploy.serve.session import PolicySession
 from motiontrans.errors import MotionTransError
 from motiontrans.policy.policy import Policy
 
-TOKEN_ENV = "MOTIONTRANS_POLICY_TOKEN"
-HARD_LIMIT_FACTOR = 4
-DEFAULT_HOST = "127.0.0.1"
-DEFAULT_PORT = 8000
 
-
-@dataclass(frozen=True)
-class ServeConfig:
-    host: str = DEFAULT_HOST
-    port: int = DEFAULT_PORT  # 0: the OS picks a free port (the ready line names it)
-    max_message_bytes: int = MAX_MESSAGE_BYTES
-    token: str | None = None  # None or "": no authentication
-
-    def __post_init__(self) -> None:
-        if not 0 <= self.port <= 65535:
-            raise ValueError("port must be in 0..65535")
-        if self.max_message_bytes < 1024:
-            raise ValueError("max_message_bytes must be at least 1024")
+def decode_jpeg_rgb(data: bytes) -> NDArray[np.uint8]:
+    """One ``image_jpeg`` frame -> RGB uint8 (H, W, 3) (the contract's ``JpegDecoder``)."""
+    buf = np.frombuffer(data, dtype=np.uint8)
+    bgr = cv2.imdecode(buf, cv2.IMREAD_COLOR) if len(buf) else None
+    if bgr is None:
+        raise ProtocolError("request.image", "image_jpeg: bytes do not decode as a JPEG")
+    return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
 
 
 class PolicyServer:
@@ -89,7 +84,7 @@ class PolicyServer:
     # -- one request --------------------------------------------------------------------------------
     def _infer(self, session: PolicySession, message: dict[str, Any], received: float) -> dict[str, Any]:
         """Runs in the worker thread: decode, act, encode (the timing covers all of it)."""
-        obs = observation_from_wire(message.get("observation"), self.spec)
+        obs = observation_from_wire(message.get("observation"), self.spec, decode_jpeg_rgb)
         decoded = time.perf_counter()
         chunk, infer_ms = session.act(obs)
         return {

@@ -13,11 +13,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from motiontrans.dataset.schema import EMBODIMENTS
-from motiontrans.deploy.protocol import PROTOCOL_VERSION, ActionSpec, ObservationSpec
+from motiontrans.contract.protocol import PROTOCOL_VERSION, ActionSpec, ObservationSpec
+from motiontrans.contract.types import EMBODIMENTS, ActionChunk, Observation
 from motiontrans.policy.checkpoint import CARD_FILE, EMA_WEIGHTS_FILE, METADATA_FILE
 from motiontrans.policy.policy import Policy
-from motiontrans.policy.transforms import ActionChunk, Observation
 from motiontrans.version import __version__
 
 POLICY_ID_CHARS = 16
