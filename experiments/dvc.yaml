@@ -33,22 +33,29 @@ stages:
       - motiontrans/config.py
       - motiontrans/errors.py
       - motiontrans/geometry.py
-      - motiontrans/interim.py
+      - motiontrans/contract/__init__.py
+      - motiontrans/contract/actions.py
+      - motiontrans/contract/poses.py
+      - motiontrans/contract/protocol.py
+      - motiontrans/contract/safety.py
+      - motiontrans/contract/types.py
+      - motiontrans/contract/wire.py
+      - motiontrans/deploy/robot/__init__.py
+      - motiontrans/deploy/robot/client.py
+      - motiontrans/deploy/robot/executor.py
+      - motiontrans/deploy/robot/loop.py
+      - motiontrans/deploy/robot/robot.py
+      - motiontrans/deploy/serve/__init__.py
+      - motiontrans/deploy/serve/config.py
+      - motiontrans/deploy/serve/local.py
+      - motiontrans/deploy/serve/process.py
+      - motiontrans/deploy/serve/server.py
+      - motiontrans/deploy/serve/session.py
       - motiontrans/io.py
       - motiontrans/mjcf_xml.py
       - motiontrans/registry.py
       - motiontrans/workspace.py
       - motiontrans/deploy/__init__.py
-      - motiontrans/deploy/client.py
-      - motiontrans/deploy/executor.py
-      - motiontrans/deploy/loop.py
-      - motiontrans/deploy/protocol.py
-      - motiontrans/deploy/robot.py
-      - motiontrans/deploy/safety.py
-      - motiontrans/deploy/serve_process.py
-      - motiontrans/deploy/server.py
-      - motiontrans/deploy/session.py
-      - motiontrans/deploy/wire.py
       - motiontrans/version.py
       - commands/cli.py
       - commands/serve_policy.py
@@ -100,22 +107,29 @@ stages:
       - motiontrans/config.py
       - motiontrans/errors.py
       - motiontrans/geometry.py
-      - motiontrans/interim.py
+      - motiontrans/contract/__init__.py
+      - motiontrans/contract/actions.py
+      - motiontrans/contract/poses.py
+      - motiontrans/contract/protocol.py
+      - motiontrans/contract/safety.py
+      - motiontrans/contract/types.py
+      - motiontrans/contract/wire.py
+      - motiontrans/deploy/robot/__init__.py
+      - motiontrans/deploy/robot/client.py
+      - motiontrans/deploy/robot/executor.py
+      - motiontrans/deploy/robot/loop.py
+      - motiontrans/deploy/robot/robot.py
+      - motiontrans/deploy/serve/__init__.py
+      - motiontrans/deploy/serve/config.py
+      - motiontrans/deploy/serve/local.py
+      - motiontrans/deploy/serve/process.py
+      - motiontrans/deploy/serve/server.py
+      - motiontrans/deploy/serve/session.py
       - motiontrans/io.py
       - motiontrans/mjcf_xml.py
       - motiontrans/registry.py
       - motiontrans/workspace.py
       - motiontrans/deploy/__init__.py
-      - motiontrans/deploy/client.py
-      - motiontrans/deploy/executor.py
-      - motiontrans/deploy/loop.py
-      - motiontrans/deploy/protocol.py
-      - motiontrans/deploy/robot.py
-      - motiontrans/deploy/safety.py
-      - motiontrans/deploy/serve_process.py
-      - motiontrans/deploy/server.py
-      - motiontrans/deploy/session.py
-      - motiontrans/deploy/wire.py
       - motiontrans/version.py
       - commands/cli.py
       - commands/serve_policy.py

@@ -22,7 +22,9 @@ stages:
       - motiontrans/dataset/poses.py
       - motiontrans/dataset/schema.py
       - motiontrans/dataset/stats.py
-      - motiontrans/interim.py
+      - motiontrans/contract/__init__.py
+      - motiontrans/contract/poses.py
+      - motiontrans/contract/types.py
       - motiontrans/geometry.py
       - motiontrans/config.py
       - motiontrans/errors.py

@@ -13,6 +13,9 @@ stages:
     - motiontrans/buckets.py
     - motiontrans/calibration
     - motiontrans/config.py
+    - motiontrans/contract/__init__.py
+    - motiontrans/contract/poses.py
+    - motiontrans/contract/types.py
     - motiontrans/errors.py
     - motiontrans/geometry.py
     - motiontrans/io.py
@@ -66,6 +69,9 @@ stages:
     - data/raw/sim/toy_bear_box-h0001.mcap
     - motiontrans/buckets.py
     - motiontrans/config.py
+    - motiontrans/contract/__init__.py
+    - motiontrans/contract/poses.py
+    - motiontrans/contract/types.py
     - motiontrans/errors.py
     - motiontrans/geometry.py
     - motiontrans/ingest
@@ -99,6 +105,9 @@ stages:
     - data/calibration/toy_bear_box-c00.json
     - motiontrans/buckets.py
     - motiontrans/config.py
+    - motiontrans/contract/__init__.py
+    - motiontrans/contract/poses.py
+    - motiontrans/contract/types.py
     - motiontrans/errors.py
     - motiontrans/geometry.py
     - motiontrans/human/__init__.py
@@ -150,6 +159,9 @@ stages:
     - data/retarget/b0000
     - motiontrans/buckets.py
     - motiontrans/config.py
+    - motiontrans/contract/__init__.py
+    - motiontrans/contract/poses.py
+    - motiontrans/contract/types.py
     - motiontrans/dataset/__init__.py
     - motiontrans/dataset/images.py
     - motiontrans/dataset/prepare.py
