@@ -85,13 +85,36 @@ def test_pipeline_does_not_import_the_simulator():
         {
             "motiontrans/sim/",
             "motiontrans/evaluate/",
-            "motiontrans/deploy/sheet.py",  # real-robot rubric sheets score by the tasks' rubrics
             "motiontrans/testing/",
             *SIM_STAGES,
         }
     )
     found = violations(_sources("motiontrans", "stages", "flows"), "motiontrans.sim", allowed)
     assert not found, "pipeline code must not depend on motiontrans.sim:\n" + "\n".join(found)
+
+
+def test_the_robot_side_imports_only_the_contract_and_below():
+    """No upward arrow from deploy (evaluation, the simulator, training); the contract and the robot
+    side import no policy, and the contract nothing of the project but errors and registry."""
+    deploy = _sources("motiontrans/deploy")
+    robot = _sources("motiontrans/deploy/robot", "motiontrans/contract")
+    found = [
+        *violations(deploy, "motiontrans.evaluate"),
+        *violations(deploy, "motiontrans.sim"),
+        *violations(deploy, "motiontrans.train"),
+        *violations(robot, "motiontrans.policy"),
+        *violations(robot, "motiontrans.deploy.serve"),
+        *violations(robot, "motiontrans.dataset"),
+        *violations(robot, "motiontrans.geometry"),
+    ]
+    assert not found, "deploy imports upwards, or the robot side imports the model:\n" + "\n".join(found)
+    contract_imports = {
+        ".".join(module.split(".")[:2])
+        for path in _sources("motiontrans/contract")
+        for module, _ in imports(path)
+        if _within(module, "motiontrans") and not _within(module, "motiontrans.contract")
+    }
+    assert contract_imports == {"motiontrans.errors", "motiontrans.registry"}
 
 
 def test_testing_factories_stay_out_of_the_pipeline():
