@@ -5,6 +5,7 @@ hold beyond the error bars. A run of the set that is missing is an error naming 
 
 Metrics come from ``dvc exp show --json`` (the experiments of ``--rev``, default HEAD), or with
 ``--from-dir DIR`` from ``DIR/<run>/<metrics path>`` (metrics copied from another machine).
+``--page docs/findings/paper-sim.md`` also rewrites the table block of the site's findings page.
 """
 
 from __future__ import annotations
@@ -33,8 +34,10 @@ def register(app: typer.Typer) -> None:
             None, "--seeds", help="Comma-separated training seeds (default 0,1,2)."
         ),
         title: str = typer.Option("Findings in simulation", "--title", help="Heading (e.g. the card used)."),
-        readme: Path | None = typer.Option(
-            None, "--readme", help="Also put the table into this file's findings-table block."
+        page: Path | None = typer.Option(
+            None,
+            "--page",
+            help="Also put the table into this page's findings-table block (docs/findings/paper-sim.md).",
         ),
         save_dir: Path | None = typer.Option(
             None, "--save-dir", help="Also copy the metrics read to DIR/<run>/<path> (for --from-dir)."
@@ -46,7 +49,7 @@ def register(app: typer.Typer) -> None:
             build_findings,
             directory_source,
             dvc_source,
-            embed_in_readme,
+            embed_in_page,
             save_metrics,
             write_findings,
         )
@@ -56,8 +59,8 @@ def register(app: typer.Typer) -> None:
             chosen = tuple(row(key) for key in parse_list(rows)) or ROWS
             findings = build_findings(source, rows=chosen, seeds=parse_seeds(seeds), title=title)
             write_findings(findings, out, None if no_plot else plot)
-            if readme is not None:
-                embed_in_readme(readme, findings.markdown)
+            if page is not None:
+                embed_in_page(page, findings.markdown)
             if save_dir is not None:
                 save_metrics(source, save_dir, chosen, parse_seeds(seeds))
         except MotionTransError as exc:

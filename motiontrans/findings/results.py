@@ -374,28 +374,31 @@ def write_plot(path: Path, results: Sequence[RowResult]) -> None:
     write_bytes_atomic(path, buf.getvalue())
 
 
-README_BEGIN = "<!-- findings-table: begin (motiontrans findings-table --readme; do not edit) -->"
-README_END = "<!-- findings-table: end -->"
+# The published table lives on the documentation site's findings page (docs/findings/paper-sim.md),
+# between these markers; ``findings-table --page PAGE`` rewrites the block and nothing else.
+PAGE_BEGIN = "<!-- findings-table: begin (motiontrans findings-table --page; do not edit) -->"
+PAGE_END = "<!-- findings-table: end -->"
+PAGE_HEADING_LEVEL = 2  # the page's own title is the only level-1 heading
 
 
-def readme_block(markdown: str, heading_level: int = 3) -> str:
-    """The table as the README carries it: between the markers, its headings moved down so that
-    its title is a heading of ``heading_level``."""
+def page_block(markdown: str, heading_level: int = PAGE_HEADING_LEVEL) -> str:
+    """The table as the findings page carries it: between the markers, its headings moved down so
+    that its title is a heading of ``heading_level``."""
     shift = "#" * (heading_level - 1)
     lines = [shift + line if line.startswith("#") else line for line in markdown.splitlines()]
-    return "\n".join([README_BEGIN, *lines, README_END])
+    return "\n".join([PAGE_BEGIN, *lines, PAGE_END])
 
 
-def embed_in_readme(readme: Path, markdown: str, heading_level: int = 3) -> None:
-    """Replace the block between the markers of ``readme`` with the table (atomically)."""
-    text = readme.read_text()
-    start, end = text.find(README_BEGIN), text.find(README_END)
+def embed_in_page(page: Path, markdown: str, heading_level: int = PAGE_HEADING_LEVEL) -> None:
+    """Replace the block between the markers of ``page`` with the table (atomically)."""
+    text = page.read_text()
+    start, end = text.find(PAGE_BEGIN), text.find(PAGE_END)
     if start < 0 or end < start:
         raise FindingsError(
-            f"{readme}: no findings-table block (a line {README_BEGIN!r}, then {README_END!r})"
+            f"{page}: no findings-table block (a line {PAGE_BEGIN!r}, then {PAGE_END!r})"
         )
-    updated = text[:start] + readme_block(markdown, heading_level) + text[end + len(README_END) :]
-    write_bytes_atomic(readme, updated.encode())
+    updated = text[:start] + page_block(markdown, heading_level) + text[end + len(PAGE_END) :]
+    write_bytes_atomic(page, updated.encode())
 
 
 @dataclass(frozen=True)

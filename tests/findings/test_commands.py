@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from commands import findings_queue, findings_table
 from motiontrans.findings.experiments import PAPER_SIM, experiment, queue_command, shell_line
-from motiontrans.findings.results import README_BEGIN, README_END
+from motiontrans.findings.results import PAGE_BEGIN, PAGE_END
 from tests.findings.factories import write_set
 from tests.findings.test_results import figures
 
@@ -82,17 +82,17 @@ def test_save_dir_copies_the_metrics_so_the_table_rebuilds_from_them(tmp_path: P
     assert second.read_text() == first.read_text()
 
 
-def test_readme_block_is_replaced_between_its_markers(tmp_path: Path) -> None:
+def test_page_block_is_replaced_between_its_markers(tmp_path: Path) -> None:
     runs = write_set(tmp_path / "runs", figures)
-    readme = tmp_path / "README.md"
-    readme.write_text(f"# Project\n\nbefore\n{README_BEGIN}\nold table\n{README_END}\nafter\n")
+    page = tmp_path / "paper-sim.md"
+    page.write_text(f"# Findings\n\nbefore\n{PAGE_BEGIN}\nold table\n{PAGE_END}\nafter\n")
     args = ["findings-table", "--no-plot", "--rows", "bucket-h", "--from-dir", str(runs)]
-    result = CliRunner().invoke(_app(), [*args, "--out", str(tmp_path / "r.md"), "--readme", str(readme)])
+    result = CliRunner().invoke(_app(), [*args, "--out", str(tmp_path / "r.md"), "--page", str(page)])
     assert result.exit_code == 0, result.output
-    text = readme.read_text()
-    assert text.startswith("# Project\n\nbefore\n") and text.endswith(f"{README_END}\nafter\n")
-    assert "old table" not in text and "\n### Findings in simulation\n" in text
-    assert "\n#### Claims\n" in text and "| 3 | H-bucket |" in text
-    readme.write_text("no block\n")
-    failed = CliRunner().invoke(_app(), [*args, "--out", str(tmp_path / "r.md"), "--readme", str(readme)])
+    text = page.read_text()
+    assert text.startswith("# Findings\n\nbefore\n") and text.endswith(f"{PAGE_END}\nafter\n")
+    assert "old table" not in text and "\n## Findings in simulation\n" in text
+    assert "\n### Claims\n" in text and "| 3 | H-bucket |" in text
+    page.write_text("no block\n")
+    failed = CliRunner().invoke(_app(), [*args, "--out", str(tmp_path / "r.md"), "--page", str(page)])
     assert failed.exit_code == 2 and "no findings-table block" in failed.stderr
