@@ -394,9 +394,7 @@ def embed_in_page(page: Path, markdown: str, heading_level: int = PAGE_HEADING_L
     text = page.read_text()
     start, end = text.find(PAGE_BEGIN), text.find(PAGE_END)
     if start < 0 or end < start:
-        raise FindingsError(
-            f"{page}: no findings-table block (a line {PAGE_BEGIN!r}, then {PAGE_END!r})"
-        )
+        raise FindingsError(f"{page}: no findings-table block (a line {PAGE_BEGIN!r}, then {PAGE_END!r})")
     updated = text[:start] + page_block(markdown, heading_level) + text[end + len(PAGE_END) :]
     write_bytes_atomic(page, updated.encode())
 
