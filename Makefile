@@ -14,7 +14,7 @@ export PREFECT_HOME ?= $(CURDIR)/.prefect
 # dvc.yaml's stage commands call `motiontrans` from the project's environment.
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 
-.PHONY: venv demo test lint clean-venv
+.PHONY: venv demo test docs lint clean-venv
 
 venv: $(STAMP)
 
@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml constraints.txt
 	# torch first, pinned: the CPU build that lies on disk (an unpinned torch pulls a CUDA build)
 	$(BIN)/python -m pip install -q torch==2.13.0
 	# every other dependency at the exact version the committed dvc.lock was built with
-	$(BIN)/python -m pip install -q -c constraints.txt -e '.[dev]'
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[dev,docs]'
 	@touch $(STAMP)
 
 # The main job on the embedded default: generate the simulated sessions (DVC stage `synth`, cached),
@@ -46,6 +46,11 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -n 2 --dist loadscope
+
+# The documentation site (mkdocs.yml, docs/) into site/; --strict: a broken link or anchor, or an
+# API page mkdocstrings cannot render, fails the build. CI runs it after `make test`.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 clean-venv:
 	rm -rf $(VENV)
