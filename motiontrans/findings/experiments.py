@@ -13,9 +13,9 @@ Declared once, as data:
   cotrained robot-task row).
 - :data:`COMPARISONS`: the orderings each claim makes, checked against the error bars.
 
-The override keys are the existing params (README "Ablations as DVC experiments"); two were added
-for this set: ``loader.exclude_robot_tasks`` (zero-shot training without the few-shot robot demos
-of the human tasks) and ``synth.robot_demos`` (recording those demos).
+The override keys are the existing params (docs/experiments.md, "Ablations as DVC experiments");
+two were added for this set: ``loader.exclude_robot_tasks`` (zero-shot training without the
+few-shot robot demos of the human tasks) and ``synth.robot_demos`` (recording those demos).
 """
 
 from __future__ import annotations

@@ -69,7 +69,8 @@ _JPEG_SOI = b"\xff\xd8"
 
 @dataclass(frozen=True)
 class ImportConfig:
-    """Which LeRobot features and names hold what (defaults: the names the README documents)."""
+    """Which LeRobot features and names hold what (defaults: the names that
+    docs/stages/export-lerobot.md documents)."""
 
     camera: str | None = None  # an image/video feature key; None: the dataset's only camera
     state_key: str = "observation.state"
