@@ -10,6 +10,7 @@ the policy server (``motiontrans.deploy.serve``) import this package and nothing
 - :mod:`.actions`: a represented chunk back to absolute actions (the pose representations' inverse);
 - :mod:`.wire`: the msgpack codec (typed numpy arrays, never pickle);
 - :mod:`.protocol`: the policy server's messages (version 1);
+- :mod:`.openpi`: openpi's dialect of them (an ``openpi_client`` talks to the same server);
 - :mod:`.safety`: the safety box every command passes.
 
 Rule (``tests/contract/test_isolation.py``): these modules import numpy, msgpack, the standard

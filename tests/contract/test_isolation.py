@@ -26,6 +26,7 @@ CORE_MODULES = (
     "motiontrans.contract.actions",
     "motiontrans.contract.wire",
     "motiontrans.contract.protocol",
+    "motiontrans.contract.openpi",
     "motiontrans.contract.safety",
     "motiontrans.deploy.robot.client",
     "motiontrans.deploy.robot.executor",
