@@ -1,8 +1,12 @@
 """The policy server: one loaded checkpoint behind a websockets endpoint (``motiontrans serve-policy``).
 
 - Binds to loopback unless told otherwise; with a shared token (read from the environment variable
-  :data:`TOKEN_ENV` by the command) a client must send ``Authorization: Bearer <token>`` or the
-  handshake is refused (HTTP 401) before any message is read.
+  :data:`TOKEN_ENV` by the command) a client must send ``Authorization: Bearer <token>`` (or
+  openpi's ``Api-Key <token>``) or the handshake is refused (HTTP 401) before any message is read.
+- ``GET /healthz`` (after the token check) answers 200 ``OK``, as openpi's servers do.
+- Speaks protocol v1 and openpi's dialect (:mod:`motiontrans.contract.openpi`) on the same port, per
+  request: a map without ``type`` is an openpi infer, answered in openpi's flat layout (arrays as
+  openpi's maps) or, when it fails, with a text frame.
 - On connect it sends the ``metadata`` message; then each request gets exactly one reply, in order.
   Requests of one connection are served one at a time; inference runs in one worker thread, so the
   requests of several clients queue for the model while the event loop keeps reading and answering
@@ -25,7 +29,9 @@ import hmac
 import http
 import threading
 import time
+import urllib.parse
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
@@ -35,6 +41,13 @@ from websockets.asyncio.server import Server, ServerConnection, serve
 from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
+from motiontrans.contract.openpi import (
+    chunk_to_openpi,
+    error_text,
+    is_openpi_request,
+    observation_from_openpi,
+    sniff_openpi,
+)
 from motiontrans.contract.protocol import (
     ObservationSpec,
     ProtocolError,
@@ -45,6 +58,7 @@ from motiontrans.contract.protocol import (
     request_type,
     reset_seed,
 )
+from motiontrans.contract.types import ActionChunk, Observation
 from motiontrans.contract.wire import HARD_LIMIT_FACTOR, WireError, pack, unpack
 from motiontrans.deploy.serve.config import ServeConfig
 from motiontrans.deploy.serve.session import PolicySession
@@ -61,6 +75,29 @@ def decode_jpeg_rgb(data: bytes) -> NDArray[np.uint8]:
     return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
 
 
+HEALTH_PATH = "/healthz"
+# The schemes of ``Authorization`` that carry the token: ours, and openpi's client's.
+AUTH_SCHEMES = ("Bearer", "Api-Key")
+
+
+def authorized(header: str, token: str) -> bool:
+    """Whether an ``Authorization`` header carries the token, in constant time: every scheme is
+    compared, whichever matched (``|``, not ``or``), so the answer's timing says nothing."""
+    got = header.encode()
+    ok = False
+    for scheme in AUTH_SCHEMES:
+        ok |= hmac.compare_digest(got, f"{scheme} {token}".encode())
+    return ok
+
+
+@dataclass(frozen=True)
+class _Failure:
+    """A request that gets an error reply."""
+
+    code: str
+    problem: str
+
+
 class PolicyServer:
     def __init__(self, policy: Policy, metadata: dict[str, Any], config: ServeConfig | None = None) -> None:
         self.policy = policy
@@ -72,56 +109,91 @@ class PolicyServer:
         self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="policy")
 
     # -- authentication ---------------------------------------------------------------------------
-    def _check_token(self, connection: ServerConnection, request: Request) -> Response | None:
+    def _check_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        """Before the handshake: the token (401), then the health check (200); None goes on to
+        the websocket handshake."""
         token = self.config.token
-        if not token:
-            return None
-        got = request.headers.get("Authorization", "")
-        if hmac.compare_digest(got.encode(), f"Bearer {token}".encode()):
-            return None
-        return connection.respond(http.HTTPStatus.UNAUTHORIZED, "missing or wrong policy token\n")
+        if token and not authorized(request.headers.get("Authorization", ""), token):
+            return connection.respond(http.HTTPStatus.UNAUTHORIZED, "missing or wrong policy token\n")
+        if urllib.parse.urlsplit(request.path).path == HEALTH_PATH:
+            return connection.respond(http.HTTPStatus.OK, "OK\n")
+        return None
 
     # -- one request --------------------------------------------------------------------------------
-    def _infer(self, session: PolicySession, message: dict[str, Any], received: float) -> dict[str, Any]:
-        """Runs in the worker thread: decode, act, encode (the timing covers all of it)."""
-        obs = observation_from_wire(message.get("observation"), self.spec, decode_jpeg_rgb)
+    def _act(
+        self, session: PolicySession, parse: Callable[[], Observation], received: float
+    ) -> tuple[ActionChunk, dict[str, float]]:
+        """Runs in the worker thread: decode, act (the timing covers both, and the receive)."""
+        obs = parse()
         decoded = time.perf_counter()
         chunk, infer_ms = session.act(obs)
-        return {
-            "type": "chunk",
-            "id": request_id(message),
-            "chunk": chunk_to_wire(chunk),
-            "timing": {
-                "decode_ms": (decoded - received) * 1e3,
-                "infer_ms": infer_ms,
-                "server_ms": (time.perf_counter() - received) * 1e3,
-            },
+        return chunk, {
+            "decode_ms": (decoded - received) * 1e3,
+            "infer_ms": infer_ms,
+            "server_ms": (time.perf_counter() - received) * 1e3,
         }
 
-    async def _reply(self, session: PolicySession, data: str | bytes) -> bytes:
+    def _infer(self, session: PolicySession, message: dict[str, Any], received: float) -> dict[str, Any]:
+        def parse() -> Observation:
+            return observation_from_wire(message.get("observation"), self.spec, decode_jpeg_rgb)
+
+        chunk, timing = self._act(session, parse, received)
+        return {"type": "chunk", "id": request_id(message), "chunk": chunk_to_wire(chunk), "timing": timing}
+
+    def _infer_openpi(
+        self, session: PolicySession, message: dict[str, Any], received: float
+    ) -> dict[str, Any]:
+        def parse() -> Observation:
+            return observation_from_openpi(message, self.spec, decode_jpeg_rgb)
+
+        chunk, timing = self._act(session, parse, received)
+        return chunk_to_openpi(chunk, timing)
+
+    async def _answer(self, session: PolicySession, message: Any, received: float) -> dict[str, Any]:
+        loop = asyncio.get_running_loop()
+        if is_openpi_request(message):
+            return await loop.run_in_executor(self._pool, self._infer_openpi, session, message, received)
+        if request_type(message) == "reset":
+            session.reset(reset_seed(message))
+            return {"type": "ok", "id": request_id(message)}
+        return await loop.run_in_executor(self._pool, self._infer, session, message, received)
+
+    async def _reply(self, session: PolicySession, data: str | bytes) -> bytes | str:
         received = time.perf_counter()
         message: Any = None
+        openpi = False
         try:
             if isinstance(data, str):
                 raise WireError("wire.text", "send binary msgpack frames, not text")
-            message = unpack(data, max_bytes=self.config.max_message_bytes)
-            kind = request_type(message)
-            if kind == "reset":
-                session.reset(reset_seed(message))
-                reply: dict[str, Any] = {"type": "ok", "id": request_id(message)}
-            else:
-                loop = asyncio.get_running_loop()
-                reply = await loop.run_in_executor(self._pool, self._infer, session, message, received)
+            try:
+                message = unpack(data, max_bytes=self.config.max_message_bytes)
+            except WireError:
+                # Undecodable (over the limit, an array map off the allow-list): still answered in
+                # the sender's dialect, which the top-level keys tell without decoding the values.
+                openpi = sniff_openpi(data)
+                raise
+            openpi = is_openpi_request(message)
+            reply: dict[str, Any] | _Failure = await self._answer(session, message, received)
         except WireError as exc:
-            reply = error_reply(request_id(message), exc.code, exc.problem)
+            reply = _Failure(exc.code, exc.problem)
         except (MotionTransError, ValueError) as exc:
-            reply = error_reply(request_id(message), "policy.input", str(exc))
+            reply = _Failure("policy.input", str(exc))
         except Exception as exc:  # the server outlives any one request; the client learns why
-            reply = error_reply(request_id(message), "server.internal", f"{type(exc).__name__}: {exc}")
-        try:
-            return pack(reply, max_bytes=self.config.max_message_bytes)
-        except WireError as exc:
-            return pack(error_reply(request_id(message), exc.code, exc.problem))
+            reply = _Failure("server.internal", f"{type(exc).__name__}: {exc}")
+        return self._encode(reply, request_id(message), openpi)
+
+    def _encode(self, reply: dict[str, Any] | _Failure, rid: int | None, openpi: bool) -> bytes | str:
+        """A reply in the request's dialect: v1 error maps, or openpi's text frames and array maps."""
+        if not isinstance(reply, _Failure):
+            try:
+                return pack(
+                    reply, max_bytes=self.config.max_message_bytes, arrays="openpi" if openpi else "ext"
+                )
+            except WireError as exc:
+                reply = _Failure(exc.code, exc.problem)
+        if openpi:
+            return error_text(reply.code, reply.problem)
+        return pack(error_reply(rid, reply.code, reply.problem))
 
     async def _handle(self, connection: ServerConnection) -> None:
         session = PolicySession(self.policy)
@@ -138,7 +210,7 @@ class PolicyServer:
             self._handle,
             self.config.host,
             self.config.port,
-            process_request=self._check_token,
+            process_request=self._check_request,
             max_size=HARD_LIMIT_FACTOR * self.config.max_message_bytes,
             compression=None,  # arrays and JPEGs do not deflate; compressing costs latency
         ) as server:
