@@ -25,6 +25,10 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install -q torch==2.13.0
 	# every other dependency at the exact version the committed dvc.lock was built with
 	$(BIN)/python -m pip install -q -c constraints.txt -e '.[dev]'
+	# openpi's client, a test dependency (tests/deploy/test_openpi_client.py), without its declared
+	# dependencies: 0.1.2 pins numpy<2. What its websocket client imports (msgpack, numpy, websockets,
+	# typing_extensions) is installed above; dm-tree and pillow serve only its other modules.
+	$(BIN)/python -m pip install -q --no-deps -c constraints.txt openpi-client
 	@touch $(STAMP)
 
 # The main job on the embedded default: generate the simulated sessions (DVC stage `synth`, cached),
