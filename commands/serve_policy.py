@@ -3,8 +3,9 @@
 Prints one line ``listening on ws://HOST:PORT ...`` once it accepts connections (``--port 0``: the
 OS picks a free port and the line names it), then serves until SIGTERM or Ctrl-C, which close every
 connection (code 1001) and exit 0 after ``stopped``. A shared token, when the environment variable
-``MOTIONTRANS_POLICY_TOKEN`` is set and not empty, must come as ``Authorization: Bearer <token>``.
-The protocol: :mod:`motiontrans.contract.protocol`; the robot side: ``docs/deployment.md``.
+``MOTIONTRANS_POLICY_TOKEN`` is set and not empty, must come as ``Authorization: Bearer <token>``
+(or openpi's ``Api-Key <token>``). The protocol: :mod:`motiontrans.contract.protocol`, and openpi's
+dialect of it (:mod:`motiontrans.contract.openpi`); the robot side: ``docs/deployment.md``.
 
 torch's CPU kernels are pinned and its thread count set (``motiontrans.policy.kernels.torch_runtime``)
 before the model loads, as in the train and evaluate stages: a served policy gives the evaluation's
