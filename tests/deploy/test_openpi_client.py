@@ -22,8 +22,9 @@ from motiontrans.contract.poses import state_from_pose
 from motiontrans.contract.types import Observation
 from motiontrans.contract.wire import MAX_MESSAGE_BYTES
 from motiontrans.deploy.robot.client import RemotePolicy
-from motiontrans.deploy.serve.config import TOKEN_ENV
+from motiontrans.deploy.serve.config import TOKEN_ENV, ServeConfig
 from motiontrans.deploy.serve.local import LocalPolicy
+from motiontrans.deploy.serve.server import PolicyServer, ServerThread, authorized
 from tests.deploy.conftest import observation
 from tests.deploy.helpers import ServerProcess
 
@@ -148,6 +149,39 @@ def test_a_wrong_or_missing_key_is_refused(server: ServerProcess) -> None:
         with pytest.raises(InvalidStatus) as info:
             WebsocketClientPolicy(server.url, api_key=key)
         assert info.value.response.status_code == 401
+
+
+@pytest.mark.parametrize(
+    "sent, ok",
+    [
+        ("Bearer k3y-é", True),
+        ("Api-Key k3y-é", True),
+        ("Api-Key k3y-e", False),
+        ("api-key k3y-é", False),  # the schemes exactly as the two clients send them
+        ("Basic k3y-é", False),
+        ("k3y-é", False),
+        ("", False),
+        ("Bearer k3y-é ", False),
+    ],
+)
+def test_authorized(sent: str, ok: bool) -> None:
+    """Header and token compare as text: websockets (both clients' and the server's) carries header
+    values as ISO-8859-1 both ways, so a token of those characters arrives as it was given."""
+    assert authorized(sent, "k3y-é") is ok
+
+
+def test_a_non_ascii_token_through_both_clients(local_policy: LocalPolicy) -> None:
+    server = PolicyServer(
+        local_policy._session.shared, local_policy.metadata, ServeConfig(port=0, token="k3y-é")
+    )
+    with ServerThread(server) as thread:
+        openpi = WebsocketClientPolicy(thread.url, api_key="k3y-é")
+        assert openpi.get_server_metadata()["policy_id"] == local_policy.metadata["policy_id"]
+        openpi._ws.close()
+        with RemotePolicy(thread.url, token="k3y-é") as ours:
+            assert ours.metadata["policy_id"] == local_policy.metadata["policy_id"]
+        with pytest.raises(InvalidStatus):
+            WebsocketClientPolicy(thread.url, api_key="k3y-e")
 
 
 def _get(url: str, authorization: str | None) -> tuple[int, bytes]:
