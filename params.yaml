@@ -229,3 +229,5 @@ export_lerobot:                     # the shards as a LeRobotDataset v3.0 folder
   video_files_size_in_mb: 200
   video_crf: 30
   video_gop: 2
+  include_franka_q: false           # observation.joints.franka_q (0.0 on human frames) + franka_q_valid
+                                    # (import-lerobot needs them; LeRobot feeds observation.* to policies)

@@ -42,6 +42,11 @@ def register(app: typer.Typer) -> None:
         images: str | None = typer.Option(
             None, "--images", help="jpeg (the JPEG bytes as they are) or video (AV1 mp4); default: params."
         ),
+        include_franka_q: bool | None = typer.Option(
+            None,
+            "--include-franka-q/--no-franka-q",
+            help="observation.joints.franka_q (0.0 on human frames) + franka_q_valid; default: params.",
+        ),
         params: Path | None = PARAMS_OPTION,
     ) -> None:
         """The shards -> a LeRobotDataset v3.0 folder (never uploaded by the project)."""
@@ -50,6 +55,8 @@ def register(app: typer.Typer) -> None:
             config = stage_config(ExportConfig, params, PARAMS_SECTION, SHARED_SECTIONS)
             if images is not None:
                 config = dataclasses.replace(config, images=images)
+            if include_franka_q is not None:
+                config = dataclasses.replace(config, include_franka_q=include_franka_q)
             info = run_export_lerobot(dataset, out, config)
         except MotionTransError as exc:
             raise fail(exc) from exc

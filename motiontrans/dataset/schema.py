@@ -50,8 +50,8 @@ per-episode statistic sums under content keys, ``images_key`` / ``stats_key`` co
 ``meta/episodes.parquet``; stats.json holds only mergeable statistics (count, mean, std, min, max:
 no quantiles, see ``stats``). 3: ``franka_q`` per frame (null on human frames) and
 ``T_base_camera`` per episode (row-major 16, null for human episodes), as in prepared version 3;
-the LeRobot export carries both (``motiontrans.lerobot.export``) so that ``import-lerobot`` turns
-its robot episodes back into robot sessions.
+the LeRobot export carries both (``motiontrans.lerobot.export``; ``franka_q`` with
+``include_franka_q``) so that ``import-lerobot`` turns its robot episodes back into robot sessions.
 """
 
 from __future__ import annotations

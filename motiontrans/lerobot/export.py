@@ -10,13 +10,22 @@ What maps to what (the README carries the same table):
 - ``timestamp`` (float32, LeRobot's dtype), ``frame_index``, ``episode_index``, ``index``,
   ``task_index`` (int64); and ours: ``embodiment`` (string) and ``cotrain_weight`` (float32, the
   loader's per-sample cotraining weight under the ``loader`` section's alpha and weighting);
-- ``observation.joints.franka_q`` (float64, 7, ``FRANKA_Q_NAMES``): the shards' ``franka_q``, bit
-  for bit on robot frames; NaN on human frames (they have no arm). Its stats are over the robot
-  frames only (a human episode's ``stats/observation.joints.franka_q/...`` columns are null);
+- only with ``include_franka_q``: ``observation.joints.franka_q`` (float64, 7, ``FRANKA_Q_NAMES``),
+  the shards' ``franka_q``, bit for bit on robot frames and ``FRANKA_FILL`` (0.0) on human frames
+  (they have no arm), and ``franka_q_valid`` (float32, 1 on robot frames, 0 on filled ones). Left
+  out by default because LeRobot feeds every ``observation.*`` feature to its policies as a STATE
+  input, and this one means nothing on half the frames; when included, its feature's ``info`` in
+  ``meta/info.json`` names the fill value and the mask. Not NaN and not null stats: LeRobot's
+  ``aggregate_stats`` (``lerobot-edit-dataset``, dataset merges) refuses a null stat, and NaN would
+  poison every pooled statistic and a policy's normalisation;
 - ``meta/motiontrans.json`` ``camera_calibration``: each robot episode's ``T_base_camera`` (the
   camera, OpenCV optical, in the robot base; 4x4, keyed by episode index as a string), which
   LeRobot has no place for. With ``franka_q`` it is what ``import-lerobot`` needs to turn the robot
   episodes back into robot sessions (:mod:`.import_`).
+
+Every feature but the strings has stats in every episode (``stats/<feature>/<stat>``, arrays of the
+feature's shape; images (3, 1, 1)), the stats of the values as stored, as LeRobot's own
+``compute_episode_stats`` would give them; ``meta/stats.json`` is their pooled form over the export.
 
 Episodes keep the shards' order and indices; LeRobot's task is the prompt. Everything is written
 into a temporary folder and swapped into place; the same shards and config give the same bytes.
@@ -65,8 +74,13 @@ ACTION_KEY = "action"
 EMBODIMENT_KEY = "embodiment"
 WEIGHT_KEY = "cotrain_weight"
 FRANKA_KEY = "observation.joints.franka_q"
+# Outside ``observation.*``: LeRobot's dataset_to_policy_features makes no policy input of it.
+FRANKA_VALID_KEY = "franka_q_valid"
+FRANKA_FILL = 0.0  # franka_q on human frames (a number LeRobot's stats and normalisers accept)
 MOTIONTRANS_LAYOUT = "motiontrans-lerobot"
-MOTIONTRANS_LAYOUT_VERSION = 2  # 2: franka_q feature and camera_calibration (shards format 3)
+# 2: franka_q feature and camera_calibration (shards format 3); 3: franka_q optional, filled with
+# FRANKA_FILL on human frames (was NaN) beside franka_q_valid, and every episode stat numeric
+MOTIONTRANS_LAYOUT_VERSION = 3
 PARQUET_OPTIONS: dict[str, Any] = {"compression": "zstd", "compression_level": 3}
 IMAGE_STRUCT = pa.struct([pa.field("bytes", pa.binary()), pa.field("path", pa.string())])
 
@@ -85,6 +99,8 @@ class ExportConfig:
     video_files_size_in_mb: int = L.DEFAULT_VIDEO_FILE_SIZE_IN_MB
     video_crf: int = L.VIDEO_CRF
     video_gop: int = L.VIDEO_GOP
+    # observation.joints.franka_q + franka_q_valid (module docstring); import-lerobot needs them
+    include_franka_q: bool = False
 
     def __post_init__(self) -> None:
         IMAGE_MODES.get(self.images)  # raises ConfigError naming the modes
@@ -377,11 +393,29 @@ def _features(shards: _Shards, config: ExportConfig) -> dict[str, Any]:
     return {
         STATE_KEY: dict(vector),
         ACTION_KEY: dict(vector),
-        FRANKA_KEY: {"dtype": "float64", "shape": [len(FRANKA_Q_NAMES)], "names": list(FRANKA_Q_NAMES)},
+        **(_franka_features() if config.include_franka_q else {}),
         config.image_key: _image_feature(shards, mode.dtype, mode.feature_info(shards, config)),
         EMBODIMENT_KEY: {"dtype": L.STRING_DTYPE, "shape": [1], "names": None},
         WEIGHT_KEY: {"dtype": "float32", "shape": [1], "names": None},
         **{k: dict(v) for k, v in L.DEFAULT_FEATURES.items()},
+    }
+
+
+def _franka_features() -> dict[str, dict[str, Any]]:
+    return {
+        FRANKA_KEY: {
+            "dtype": "float64",
+            "shape": [len(FRANKA_Q_NAMES)],
+            "names": list(FRANKA_Q_NAMES),
+            # LeRobot reads only dtype, shape and names of a non-video feature; this says, where a
+            # LeRobot user looks, that the human frames hold a fill value and which column says so
+            "info": {
+                "fill_value": FRANKA_FILL,
+                "filled_frames": f"human (no arm): the fill value, and {FRANKA_VALID_KEY} 0",
+                "mask": FRANKA_VALID_KEY,
+            },
+        },
+        FRANKA_VALID_KEY: {"dtype": "float32", "shape": [1], "names": None},
     }
 
 
@@ -397,8 +431,10 @@ def _data_table(
     data: dict[str, pa.Array] = {
         STATE_KEY: _vector(columns[STATE_KEY][s]),
         ACTION_KEY: _vector(columns[ACTION_KEY][s]),
-        FRANKA_KEY: _vector(columns[FRANKA_KEY][s]),
     }
+    if config.include_franka_q:
+        data[FRANKA_KEY] = _vector(columns[FRANKA_KEY][s])
+        data[FRANKA_VALID_KEY] = pa.array(columns[FRANKA_VALID_KEY][s].astype(np.float32))
     if IMAGE_MODES.get(config.images).in_data:
         data[config.image_key] = _image_column(shards, start, stop)
     data.update(
@@ -480,7 +516,6 @@ def _numeric_stats(values: NDArray[Any]) -> dict[str, Any]:
 STATS_COLUMNS: tuple[str, ...] = (
     STATE_KEY,
     ACTION_KEY,
-    FRANKA_KEY,
     WEIGHT_KEY,
     "timestamp",
     "frame_index",
@@ -488,33 +523,33 @@ STATS_COLUMNS: tuple[str, ...] = (
     "index",
     "task_index",
 )
+FRANKA_STATS_COLUMNS: tuple[str, ...] = (FRANKA_KEY, FRANKA_VALID_KEY)
+FLOAT32_COLUMNS: frozenset[str] = frozenset({"timestamp", WEIGHT_KEY, FRANKA_VALID_KEY})
+
+
+def _stats_columns(config: ExportConfig) -> tuple[str, ...]:
+    return STATS_COLUMNS + (FRANKA_STATS_COLUMNS if config.include_franka_q else ())
 
 
 def _stat_values(columns: dict[str, NDArray[Any]], key: str, s: slice) -> NDArray[Any]:
     values = columns[key][s]
-    if key == FRANKA_KEY:  # robot frames only: human frames hold NaN
-        return values[~np.isnan(values).any(axis=1)]
     # the stats of the float32 columns are those of the values as stored
-    return values.astype(np.float32) if key in ("timestamp", WEIGHT_KEY) else values
+    return values.astype(np.float32) if key in FLOAT32_COLUMNS else values
 
 
-def _stats_of(columns: dict[str, NDArray[Any]], s: slice) -> dict[str, Any]:
-    """Every STATS_COLUMNS entry over rows ``s``; None for a feature without values there."""
-    out: dict[str, Any] = {}
-    for key in STATS_COLUMNS:
-        values = _stat_values(columns, key, s)
-        out[key] = _numeric_stats(values) if len(values) else None
-    return out
+def _stats_of(columns: dict[str, NDArray[Any]], s: slice, keys: Sequence[str]) -> dict[str, Any]:
+    """The stats of every ``keys`` column over rows ``s`` (an episode: never empty)."""
+    return {key: _numeric_stats(_stat_values(columns, key, s)) for key in keys}
 
 
-def _franka_q(frames: pa.Table) -> NDArray[np.float64]:
-    """(N, 7) franka_q, NaN on the (human) frames that have none."""
+def _franka_q(frames: pa.Table) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """(N, 7) franka_q, FRANKA_FILL on the (human) frames that have none, and (N,) which have it."""
     column = frames.column("franka_q").combine_chunks()
-    out = np.full((len(column), len(FRANKA_Q_NAMES)), np.nan)
+    out = np.full((len(column), len(FRANKA_Q_NAMES)), FRANKA_FILL)
     valid = np.asarray(column.is_valid().to_numpy(zero_copy_only=False), dtype=bool)
     if valid.any():
         out[valid] = _fixed(frames.filter(pa.array(valid)), "franka_q", len(FRANKA_Q_NAMES))
-    return out
+    return out, valid
 
 
 def _columns(shards: _Shards, config: ExportConfig) -> dict[str, NDArray[Any]]:
@@ -525,10 +560,14 @@ def _columns(shards: _Shards, config: ExportConfig) -> dict[str, NDArray[Any]]:
     embodiment = [str(e) for e in episodes.column("embodiment").to_pylist()]
     codes = np.array([EMBODIMENTS.index(e) for e in embodiment], dtype=np.int64)
     per_episode, _ = cotrain_weights(config.loader, codes, lengths)
+    arm: dict[str, NDArray[Any]] = {}
+    if config.include_franka_q:
+        q, valid = _franka_q(frames)
+        arm = {FRANKA_KEY: q, FRANKA_VALID_KEY: valid.astype(np.float32)}
     return {
         STATE_KEY: state,
         ACTION_KEY: next_state_actions(state, ends),
-        FRANKA_KEY: _franka_q(frames),
+        **arm,
         "timestamp": np.asarray(frames.column("timestamp").to_numpy(), dtype=np.float64),
         "frame_index": _ints(frames, "frame_index"),
         "episode_index": _ints(frames, "episode_index"),
@@ -557,15 +596,10 @@ def _check_consistent(shards: _Shards) -> None:
         )
 
 
-_STAT_NAMES: tuple[str, ...] = ("min", "max", "mean", "std", "count", *map(quantile_key, STATS_QUANTILES))
-
-
-def _flat_stats(stats: dict[str, dict[str, Any] | None]) -> dict[str, Any]:
-    """``stats/<feature>/<stat>`` columns; a feature without values gets nulls, not no columns."""
+def _flat_stats(stats: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """``stats/<feature>/<stat>`` columns."""
     return {
-        f"{L.STATS_PREFIX}/{k}/{s}": None if feature is None else feature[s]
-        for k, feature in stats.items()
-        for s in (_STAT_NAMES if feature is None else feature)
+        f"{L.STATS_PREFIX}/{k}/{s}": value for k, feature in stats.items() for s, value in feature.items()
     }
 
 
@@ -586,7 +620,7 @@ def _episode_rows(
     for e in range(episodes.num_rows):
         s = slice(int(starts[e]), int(ends[e]))
         chunk, file = L.chunk_file(group_of[e].number, config.chunks_size)
-        stats = _stats_of(columns, s)
+        stats = _stats_of(columns, s, _stats_columns(config))
         stats[config.image_key] = image_stats[e].summary()
         rows.append(
             {
@@ -635,14 +669,20 @@ def _motiontrans_meta(shards: _Shards, config: ExportConfig) -> dict[str, Any]:
             "alpha": config.loader.cotrain_alpha,
             "weighting": config.loader.cotrain_weighting,
         },
-        "franka_q": {
-            "key": FRANKA_KEY,
-            "names": list(FRANKA_Q_NAMES),
-            "units": "rad",
-            "human_frames": "NaN (a human episode has no arm)",
-        },
+        "franka_q": _franka_meta() if config.include_franka_q else None,
         "camera_calibration": _camera_calibration(shards),
         "totals": shards.info["totals"],
+    }
+
+
+def _franka_meta() -> dict[str, Any]:
+    return {
+        "key": FRANKA_KEY,
+        "names": list(FRANKA_Q_NAMES),
+        "units": "rad",
+        "human_frames": f"{FRANKA_FILL} (a human episode has no arm); {FRANKA_VALID_KEY} is 0",
+        "mask": FRANKA_VALID_KEY,
+        "fill_value": FRANKA_FILL,
     }
 
 
@@ -697,7 +737,7 @@ def export_lerobot(
         "video_path": L.DEFAULT_VIDEO_PATH if mode.dtype == L.VIDEO_DTYPE else None,
         "features": features,
     }
-    all_stats = {k: v for k, v in _stats_of(columns, slice(None)).items() if v is not None}
+    all_stats = _stats_of(columns, slice(None), _stats_columns(config))
     total_images = _ImageStats()
     for stats in image_stats:
         total_images.merged(stats)

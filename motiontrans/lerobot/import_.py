@@ -14,8 +14,9 @@ Where the dataset lacks hand joints or an EE pose (or arm joints, or the action)
 so in one line and refuses; it never invents them.
 
 Our own export (``motiontrans.lerobot.export``, marked by ``meta/motiontrans.json``, layout 2 or
-later) is read the other way round: its robot episodes become robot sessions again, its human
-episodes are left out (said in one line). Arm joints: ``observation.joints.franka_q`` as they are;
+later, with ``franka_q``: layout 3 leaves it out unless ``include_franka_q``) is read the other way
+round: its robot episodes become robot sessions again, its human episodes are left out (said in one
+line). Arm joints: ``observation.joints.franka_q`` as they are;
 camera extrinsics: each episode's ``T_base_camera`` from ``camera_calibration``; flange pose:
 ``T_base_camera @ T_camera_handbase @ inv(T_flange_handbase)`` from ``observation.state`` (the hand
 base in the camera frame); hand joints: the state's model radians in hardware radians
@@ -252,6 +253,13 @@ def _own_plan(root: Path, info: Mapping[str, Any], config: ImportConfig) -> _Pla
             raise _fail(
                 info_path, f"feature shape mismatch: {key} is not the 15-d motiontrans state", "lerobot.shape"
             )
+    if OWN_FRANKA_KEY not in features:  # layout 3: franka_q is left out unless asked for
+        raise _fail(
+            info_path,
+            f"a motiontrans export without {OWN_FRANKA_KEY} (no arm joints): export again with "
+            "export_lerobot.include_franka_q: true",
+            "lerobot.own_export",
+        )
     arm_width, _ = _vector_feature(info_path, features, OWN_FRANKA_KEY)
     if arm_width != len(FRANKA_JOINTS):
         raise _fail(

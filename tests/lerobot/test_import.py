@@ -139,7 +139,13 @@ def test_missing_camera_calibration_and_an_old_export_of_ours_are_refused(
     with pytest.raises(SessionError, match="no camera calibration"):
         import_lerobot(root, tmp_path / "raw", None)
     export = tmp_path / "ours"
-    export_lerobot(make_shards(), export, ExportConfig())
+    shards = make_shards()
+    export_lerobot(shards, export, ExportConfig())  # franka_q left out: no arm joints
+    assert _refusal(export, tmp_path) == (
+        f"{export / L.INFO_PATH}: lerobot.own_export: a motiontrans export without "
+        "observation.joints.franka_q (no arm joints): export again with export_lerobot.include_franka_q: true"
+    )
+    export_lerobot(shards, export, ExportConfig(include_franka_q=True))
     with pytest.raises(SessionError, match="T_base_camera but no intrinsics"):
         import_lerobot(export, tmp_path / "raw", None)  # ours carries extrinsics, not intrinsics
     meta_path = export / L.MOTIONTRANS_META_PATH

@@ -19,7 +19,7 @@ from motiontrans.dataset.prepare import PrepareConfig
 from motiontrans.geometry import pose_matrix
 from motiontrans.ingest.session import IngestConfig, ingest_session
 from motiontrans.lerobot import layout as L
-from motiontrans.lerobot.export import FRANKA_KEY, ExportConfig, export_lerobot
+from motiontrans.lerobot.export import FRANKA_FILL, FRANKA_KEY, FRANKA_VALID_KEY, ExportConfig, export_lerobot
 from motiontrans.lerobot.import_ import CameraInfo, ImportedSession, import_lerobot
 from motiontrans.recording.reader import read_session
 from motiontrans.recording.validate import validate_file
@@ -39,7 +39,7 @@ def _fixed(table: pa.Table, name: str, width: int) -> np.ndarray:
 @pytest.fixture
 def round_trip(make_shards: Callable[..., Path], tmp_path: Path) -> tuple[Path, list[ImportedSession]]:
     shards = make_shards()
-    export_lerobot(shards, tmp_path / "export", ExportConfig(images="jpeg"))
+    export_lerobot(shards, tmp_path / "export", ExportConfig(images="jpeg", include_franka_q=True))
     return shards, import_lerobot(tmp_path / "export", tmp_path / "raw", CAMERA)
 
 
@@ -56,10 +56,12 @@ def test_the_export_carries_franka_q_and_the_extrinsics(
     data = pq.read_table(tmp_path / "export/data/chunk-000/file-000.parquet")
     arm = _fixed(data, FRANKA_KEY, 7)
     human = np.asarray(data.column("embodiment").to_pylist()) == "human"
-    assert np.isnan(arm[human]).all() and np.isfinite(arm[~human]).all()
+    assert (arm[human] == FRANKA_FILL).all() and np.isfinite(arm[~human]).all()
+    valid = np.asarray(data.column(FRANKA_VALID_KEY).to_numpy())
+    assert valid.tolist() == (~human).astype(np.float32).tolist()
     stats = json.loads((tmp_path / "export" / L.STATS_PATH).read_text())[FRANKA_KEY]
-    assert stats["count"] == [int((~human).sum())]  # over the robot frames only
-    assert stats["min"] == arm[~human].min(axis=0).tolist()
+    assert stats["count"] == [len(arm)]  # the values as stored, fill included (LeRobot's own stats)
+    assert stats["min"] == arm.min(axis=0).tolist()
 
 
 def test_robot_episodes_come_back_bit_for_bit(round_trip: tuple[Path, list[ImportedSession]]) -> None:

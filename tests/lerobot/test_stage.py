@@ -25,6 +25,8 @@ export_lerobot:                     # the shards as a LeRobotDataset v3.0 folder
   video_files_size_in_mb: 200
   video_crf: 30
   video_gop: 2
+  include_franka_q: false           # observation.joints.franka_q (0.0 on human frames) + franka_q_valid
+                                    # (import-lerobot needs them; LeRobot feeds observation.* to policies)
 """
 
 
@@ -61,3 +63,16 @@ def test_the_stage_command_exports_and_refuses_in_one_line(
     assert result.output.strip().splitlines() == [
         f"error: {tmp_path / 'meta/info.json'}: loader.missing: not a shard directory (no meta/info.json)"
     ]
+
+
+def test_the_franka_q_flag_overrides_the_params(make_shards: Callable[..., Path], tmp_path: Path) -> None:
+    runner = CliRunner()
+    shards = str(make_shards())
+    features = []
+    for flag in ("--include-franka-q", "--no-franka-q"):
+        out = tmp_path / flag.strip("-")
+        result = runner.invoke(_app(), ["export-lerobot", "--dataset", shards, "--out", str(out), flag])
+        assert result.exit_code == 0, result.output
+        features.append(json.loads((out / "meta/info.json").read_text())["features"])
+    assert ("observation.joints.franka_q" in features[0], "franka_q_valid" in features[0]) == (True, True)
+    assert ("observation.joints.franka_q" in features[1], "franka_q_valid" in features[1]) == (False, False)
