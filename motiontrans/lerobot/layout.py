@@ -1,7 +1,8 @@
 """The LeRobotDataset v3.0 layout, as far as the exporter and the importer rely on it.
 
-LeRobot cannot be a dependency here (0.6.1 needs Python >= 3.12 and a CUDA torch < 2.12 with
-torchvision), so every constant below is restated from LeRobot's own source and cited:
+LeRobot cannot be a dependency here (its releases pin a torch below this project's, and 0.5 onwards
+need Python >= 3.12), so every constant below is restated from LeRobot's own source and cited
+(tests/interop/lerobot_interop.sh checks the export against a real LeRobot in a venv of its own):
 
 - ``src/lerobot/datasets/utils.py`` of huggingface/lerobot at commit
   00536c6c5befae023797ca46b5719785043a5695 (the v3.0 utils): ``DEFAULT_CHUNK_SIZE``,
@@ -20,7 +21,7 @@ torchvision), so every constant below is restated from LeRobot's own source and 
   columns; ``splits = {"train": "0:<episodes>"}``).
 
 The layout follows LeRobot's dataset format ``v3.0`` (``codebase_version``), the format of the
-LeRobot releases 0.4 to 0.6.x; the issue names 0.6.1 as the current release.
+LeRobot releases from 0.4 (0.4.4 and 0.7.1 load it).
 """
 
 from __future__ import annotations

@@ -214,3 +214,7 @@ def test_included_franka_q_declares_its_fill_and_mask(
     meta = json.loads((root / L.MOTIONTRANS_META_PATH).read_text())
     assert meta["layout_version"] == 3
     assert meta["franka_q"]["human_frames"] == "0.0 (a human episode has no arm); franka_q_valid is 0"
+    again = tmp_path / "again"
+    export_lerobot(shards, again, ExportConfig(include_franka_q=True))
+    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+        assert path.read_bytes() == (again / path.relative_to(root)).read_bytes(), path
