@@ -18,8 +18,17 @@ import pandas as pd
 import torch
 from lerobot.datasets.compute_stats import aggregate_stats
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
-from lerobot.datasets.utils import DEFAULT_EPISODES_PATH, dataset_to_policy_features
+from lerobot.datasets.utils import DEFAULT_EPISODES_PATH
 
+try:  # 0.5 onwards
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+except ImportError:  # 0.4
+    from lerobot.datasets.utils import dataset_to_policy_features
+
+# LeRobot renumbers these in its edits and (0.7.1) leaves the per-episode stats of a split's later
+# episodes at their old numbers and offsets them again in a merge, while recomputing stats.json: for
+# them the pooled episode stats and stats.json part ways on any dataset, ours or LeRobot's own.
+REINDEXED = frozenset({"episode_index", "index", "task_index"})
 VIDEO_BACKEND = "pyav"  # torchcodec needs FFmpeg's shared libraries, which the venv may not find
 
 
@@ -88,6 +97,8 @@ def check_stats(repo_id: str, episodes: int | None = None, frames: int | None = 
         for name, value in stats.items():
             if not np.isfinite(value).all():
                 raise SystemExit(f"{repo_id}: aggregate_stats {feature}/{name} is not finite")
+        if feature in REINDEXED:
+            continue
         written = dataset.meta.stats[feature]
         if not np.allclose(written["mean"], stats["mean"], rtol=1e-6, atol=1e-9):
             raise SystemExit(f"{repo_id}: meta/stats.json {feature} mean is not the pooled mean")

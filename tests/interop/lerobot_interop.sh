@@ -4,7 +4,7 @@
 #
 #   tests/interop/lerobot_interop.sh            # from the repository root
 #
-# 1. a separate venv with lerobot==$LEROBOT_VERSION (reused when it already holds that version);
+# 1. a separate venv with lerobot==$LEROBOT_VERSION (kept, and reused by the next run);
 #    torch from the CPU index when it answers, otherwise the torch LeRobot's pin gets from PyPI;
 # 2. small synthetic shards (tests/interop/make_shards.py: the export tests' factories), exported
 #    three ways: default (jpeg, no franka_q), --include-franka-q, and --include-franka-q --images video;
@@ -13,17 +13,22 @@
 #    pools the per-episode stats of every result (tests/interop/lerobot_checks.py);
 # 4. lerobot-train (ACT, $TRAIN_STEPS steps on the CPU) on the --include-franka-q export.
 #
-# Environment: LEROBOT_VERSION (0.4.4, the newest for Python 3.11), LEROBOT_PYTHON (python3.11),
+# Environment: LEROBOT_VERSION (0.4.4, the newest for Python 3.11; 0.7.1 needs
+# LEROBOT_PYTHON=python3.12), LEROBOT_PYTHON (python3.11), LEROBOT_SPEC (what pip installs),
 # LEROBOT_VENV, PROJECT_PYTHON (.venv/bin/python), INTEROP_WORK (a new temporary folder),
-# TORCH_INDEX (https://download.pytorch.org/whl/cpu), TRAIN_STEPS (5; 0 skips the training).
+# TORCH_INDEX (https://download.pytorch.org/whl/cpu), TRAIN_STEPS (5; 0 skips the training),
+# VARIANTS (the exports to check: "default franka_q video_franka_q").
 set -euo pipefail
 
 LEROBOT_VERSION=${LEROBOT_VERSION:-0.4.4}
+# 0.5 onwards keep datasets and training in extras; 0.4 has none (pip warns and goes on)
+LEROBOT_SPEC=${LEROBOT_SPEC:-lerobot[dataset,training]==$LEROBOT_VERSION}
 LEROBOT_PYTHON=${LEROBOT_PYTHON:-python3.11}
 LEROBOT_VENV=${LEROBOT_VENV:-${TMPDIR:-/tmp}/motiontrans-lerobot-$LEROBOT_VERSION}
 PROJECT_PYTHON=${PROJECT_PYTHON:-.venv/bin/python}
 TORCH_INDEX=${TORCH_INDEX:-https://download.pytorch.org/whl/cpu}
 TRAIN_STEPS=${TRAIN_STEPS:-5}
+read -r -a VARIANTS <<< "${VARIANTS:-default franka_q video_franka_q}"
 WORK=${INTEROP_WORK:-$(mktemp -d "${TMPDIR:-/tmp}/lerobot-interop.XXXXXX")}
 HERE=$(cd "$(dirname "$0")" && pwd)
 REPO=$(cd "$HERE/../.." && pwd)
@@ -32,22 +37,18 @@ export HF_LEROBOT_HOME="$WORK/home" HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB
 export PYTHONPATH="$REPO${PYTHONPATH:+:$PYTHONPATH}"
 step() { printf '\n== %s\n' "$*"; }
 
-# --- 1. the venv -----------------------------------------------------------------------------------
+# --- 1. the venv (pip is a quick no-op on a venv that already holds it) ----------------------------
 LR_PY="$LEROBOT_VENV/bin/python"
-if [ -x "$LR_PY" ] && [ "$("$LR_PY" -c 'import importlib.metadata as m; print(m.version("lerobot"))' 2>/dev/null)" = "$LEROBOT_VERSION" ]; then
-    step "reusing $LEROBOT_VENV (lerobot $LEROBOT_VERSION)"
+step "$LEROBOT_VENV: $LEROBOT_SPEC"
+[ -x "$LR_PY" ] || "$LEROBOT_PYTHON" -m venv "$LEROBOT_VENV"
+index=()
+if "$LR_PY" -c "import sys, urllib.request; urllib.request.urlopen(sys.argv[1] + '/torch/', timeout=10)" \
+    "$TORCH_INDEX" 2>/dev/null; then
+    index=(--extra-index-url "$TORCH_INDEX")
 else
-    step "building $LEROBOT_VENV: lerobot==$LEROBOT_VERSION"
-    "$LEROBOT_PYTHON" -m venv "$LEROBOT_VENV"
-    index=()
-    if "$LR_PY" -c "import sys, urllib.request; urllib.request.urlopen(sys.argv[1] + '/torch/', timeout=10)" \
-        "$TORCH_INDEX" 2>/dev/null; then
-        index=(--extra-index-url "$TORCH_INDEX")
-    else
-        echo "$TORCH_INDEX does not answer: torch as LeRobot's pin resolves it on PyPI (a CUDA build; runs on the CPU)"
-    fi
-    "$LR_PY" -m pip install --progress-bar off "${index[@]}" "lerobot==$LEROBOT_VERSION"
+    echo "$TORCH_INDEX does not answer: torch as LeRobot's pin resolves it on PyPI (a CUDA build; runs on the CPU)"
 fi
+"$LR_PY" -m pip install --progress-bar off "${index[@]}" "$LEROBOT_SPEC"
 "$LR_PY" -c 'import importlib.metadata as m; print("lerobot", m.version("lerobot"), "torch", m.version("torch"))'
 
 # --- 2. shards and exports -------------------------------------------------------------------------
@@ -58,7 +59,7 @@ declare -A FLAGS=(
     [franka_q]="--images jpeg --include-franka-q"
     [video_franka_q]="--images video --include-franka-q"
 )
-for variant in default franka_q video_franka_q; do
+for variant in "${VARIANTS[@]}"; do
     # shellcheck disable=SC2086  # the flags are words
     "$PROJECT_PYTHON" -m commands.cli export-lerobot --dataset "$WORK/shards" \
         --out "$HF_LEROBOT_HOME/motiontrans/$variant" ${FLAGS[$variant]}
@@ -78,7 +79,7 @@ EOF
 # --- 3. load, edit, merge, aggregate ---------------------------------------------------------------
 checks() { "$LR_PY" "$HERE/lerobot_checks.py" "$@"; }
 edit() { "$LEROBOT_VENV/bin/lerobot-edit-dataset" "$@"; }
-for variant in default franka_q video_franka_q; do
+for variant in "${VARIANTS[@]}"; do
     repo="motiontrans/$variant"
     step "$repo"
     checks load "$repo"
@@ -94,7 +95,8 @@ for variant in default franka_q video_franka_q; do
     checks stats "${repo}_train" $(sizes "$variant" 3 4)
     # shellcheck disable=SC2046
     checks stats "${repo}_val" $(sizes "$variant" 0 1 2)
-    edit --repo_id "${repo}_merged" --operation.type merge \
+    # the merged dataset: --repo_id up to 0.4, --new_repo_id from 0.5 (each ignores the other)
+    edit --repo_id "${repo}_merged" --new_repo_id "${repo}_merged" --operation.type merge \
         --operation.repo_ids "['${repo}_train', '${repo}_val']"
     # shellcheck disable=SC2046
     checks stats "${repo}_merged" $(sizes "$variant")
@@ -102,7 +104,7 @@ for variant in default franka_q video_franka_q; do
 done
 
 # --- 4. a few training steps -----------------------------------------------------------------------
-if [ "$TRAIN_STEPS" -gt 0 ]; then
+if [ "$TRAIN_STEPS" -gt 0 ] && [[ " ${VARIANTS[*]} " == *" franka_q "* ]]; then
     step "lerobot-train act, $TRAIN_STEPS steps on motiontrans/franka_q"
     # no pretrained backbone: torchvision would download it; chunks of 10 fit the short episodes
     "$LEROBOT_VENV/bin/lerobot-train" --dataset.repo_id=motiontrans/franka_q \
