@@ -106,12 +106,13 @@ done
 # --- 4. a few training steps -----------------------------------------------------------------------
 if [ "$TRAIN_STEPS" -gt 0 ] && [[ " ${VARIANTS[*]} " == *" franka_q "* ]]; then
     step "lerobot-train act, $TRAIN_STEPS steps on motiontrans/franka_q"
-    # no pretrained backbone: torchvision would download it; chunks of 10 fit the short episodes
+    # no pretrained backbone: torchvision would download it; chunks of 10 fit the short episodes;
+    # no --wandb flag: off by default in 0.4, gone in 0.7 (WANDB_MODE=disabled above)
     "$LEROBOT_VENV/bin/lerobot-train" --dataset.repo_id=motiontrans/franka_q \
         --dataset.root="$HF_LEROBOT_HOME/motiontrans/franka_q" --policy.type=act \
         --policy.device=cpu --policy.push_to_hub=false --policy.pretrained_backbone_weights=null \
         --policy.chunk_size=10 --policy.n_action_steps=10 --steps="$TRAIN_STEPS" --batch_size=4 \
-        --num_workers=0 --log_freq=1 --save_checkpoint=false --wandb.enable=false \
+        --num_workers=0 --log_freq=1 --save_checkpoint=false \
         --output_dir="$WORK/train"
 fi
 
