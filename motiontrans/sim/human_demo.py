@@ -49,7 +49,7 @@ def human_hand_angles(hand: HandPose) -> FloatArray:
     a = hand.amount
     if hand.kind == "open":
         return H.interpolate_angles(_RELAXED, _OPEN, 0.6 * a)
-    if hand.kind == "grasp":
+    if hand.kind in ("grasp", "wrap"):  # a person's thumb follows the fingers in one motion
         return H.interpolate_angles(_RELAXED, _POWER, min(1.0, a / 0.6))
     if hand.kind == "point":
         return H.interpolate_angles(_RELAXED, _POINT, a)

@@ -26,12 +26,17 @@ from motiontrans.geometry import FloatArray
 from motiontrans.robots.portable import compose, dot, norm
 
 FRAMES = ("grasp", "tip")
-HAND_KINDS = ("open", "grasp", "point", "flat")
+HAND_KINDS = ("open", "grasp", "point", "flat", "wrap")
 
 
 @dataclass(frozen=True)
 class HandPose:
-    """``kind`` in HAND_KINDS; ``amount`` in [0, 1] (0 = open/extended, 1 = fully closed)."""
+    """``kind`` in HAND_KINDS; ``amount`` in [0, 1] (0 = open/extended, 1 = fully closed).
+
+    ``"wrap"`` is the first half of a thumb-last grasp: the fingers close by ``amount`` while the
+    thumb stays back beside the index; the ``"grasp"`` of the same amount that follows brings the
+    thumb in. A thumb swung into opposition before the fingers hold a light object pushes it over.
+    """
 
     kind: str = "open"
     amount: float = 0.0

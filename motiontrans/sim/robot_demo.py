@@ -75,6 +75,9 @@ def robot_hand_q(hand: HandPose) -> FloatArray:
     elif hand.kind == "grasp":
         f = 1.47 * a
         q = (f, f, f, f, 0.6 * min(1.0, 1.2 * a), _THUMB_OPPOSED)
+    elif hand.kind == "wrap":  # fingers closed, thumb not yet turned in (a thumb-last grasp)
+        f = 1.47 * a
+        q = (f, f, f, f, 0.0, 0.25)
     elif hand.kind == "point":
         f = 1.4 * a
         q = (f, f, f, 0.0, 0.5 * a, 0.25 + (_THUMB_OPPOSED - 0.25) * a)
