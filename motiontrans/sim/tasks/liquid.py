@@ -9,6 +9,7 @@ the pour).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -25,16 +26,31 @@ from motiontrans.sim.tasks.common import (
     lifted_while_held,
     min_distance,
     opposite_sides,
+    per_embodiment,
     sample_slots,
     start_waypoint,
     tilt,
 )
+from motiontrans.sim.tasks.pour import RobotPour, robot_side_pour
 from motiontrans.sim.world import Placement
 
 PARTICLES = P.particle_rest()
 POUR_TURN = math.radians(165.0)  # hand turn about its finger axis at the pour (tips the vessel ~120 deg)
 SIDE_YAW = 0.3  # fingers' heading for the side grasp (rad, left of straight ahead)
 SHOW_ROTATION = math.radians(30.0)
+# The robot holds the vessel this far below its mouth: lower, its thumb (back beside the index, 7-8
+# cm above the grasp point) came down on the rim.
+ROBOT_GRASP_BELOW_MOUTH = 0.05
+# Tipped 125 deg, spheres stayed jammed in the vessel (they slide, they cannot roll); steeper and
+# held longer, they leave it.
+ROBOT_TIP = math.radians(150.0)
+ROBOT_POUR_HOLD = 2.0
+# Tipped in one go, the spheres left the mouth while it swept in from the right, 5-10 cm short of
+# the cup: first tipped to where nothing spills yet, the mouth already over the cup.
+ROBOT_PRE_TIP = math.radians(95.0)
+# Held tipped, the vessel turns 14-18 deg further in the hand (the grasp weld's compliance under the
+# fingers' and the vessel's load): aimed without it, the mouth ended 5-6 cm right of the aim.
+ROBOT_DROOP = math.radians(15.0)
 
 LIQUID_RUBRIC = (
     Stage("reach_grasp", 1, "show reach-grasp"),
@@ -81,7 +97,7 @@ def _joints(spec: LiquidSpec, offsets: FloatArray) -> dict[str, float]:
     return {name: float(v) for name, v in zip(names, offsets.ravel(), strict=True)}
 
 
-def liquid_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+def _liquid_plan_person(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
     """Top grasp, lift, carry beside the target, tip the vessel about the world x axis until its mouth
     points down over the target, hold while it empties, tip back and move off holding it."""
     spec = LIQUID_SPECS[task.name]
@@ -155,6 +171,53 @@ def liquid_plan(task: Task, arr: Arrangement, rng: np.random.Generator, style: S
         Waypoint(pose(R, carry + np.array([-0.04, 0.0, 0.04])), hold, 0.8, "retreat", width=wd, hold=0.2),
     )
     return Plan(start, wps)
+
+
+def _liquid_plan_robot(task: Task, arr: Arrangement, rng: np.random.Generator, style: Style) -> Plan:
+    """The side-grasp pour of :func:`~motiontrans.sim.tasks.pour.robot_side_pour`, the vessel held
+    high, tipped past horizontal with its mouth over the target's near half, held while it empties,
+    then tipped back and carried off."""
+    spec = LIQUID_SPECS[task.name]
+    vp, tp = arr.placements[spec.vessel.name], arr.placements[spec.target.name]
+    start = start_waypoint(style, rng)
+    # the mouth low over the target's right half: the vessel is held right of the target (carried
+    # over it when it stood on the left) and tipped leftwards; the spheres leave the mouth moving
+    # left and land 2-4 cm left of it
+    aim = np.array([tp.x, tp.y - 0.5 * spec.target.inner_radius, spec.target.rim_z + 0.035])
+    grasp_z = spec.vessel.height - ROBOT_GRASP_BELOW_MOUTH
+    pour = RobotPour(
+        spec.vessel.name,
+        vp,
+        grasp_z,
+        spec.vessel.height,
+        spec.vessel.grasp_width,
+        aim,
+        ROBOT_TIP,
+        pour_s=1.6,
+        pour_hold=ROBOT_POUR_HOLD,
+        carry_above=0.05,
+        # lifted over the target's rim when it is in the way; brought upright beside it, low (high
+        # over it, near the robot's base, the elbow was at its limit), then tipped over it
+        carry_z=spec.target.rim_z + grasp_z + 0.04 if vp.y > tp.y else 0.0,
+        carry_right_of=tp.y - spec.target.radius,
+        pre_tip=ROBOT_PRE_TIP,
+        droop=ROBOT_DROOP,
+    )
+    wps = robot_side_pour(pour, start, rng, style)
+    end = wps[-1].T_world_frame[:3, 3] + np.array([0.0, 0.0, 0.04])
+    wps.append(
+        dataclasses.replace(
+            wps[-1],
+            T_world_frame=pose(wps[-1].T_world_frame[:3, :3], end),
+            duration=0.8,
+            label="retreat",
+            hold=0.2,
+        )
+    )
+    return Plan(start, tuple(wps))
+
+
+liquid_plan = per_embodiment({"human": _liquid_plan_person, "robot": _liquid_plan_robot})
 
 
 def particle_positions(spec: LiquidSpec, arr: Arrangement, trace: Trace) -> FloatArray:
