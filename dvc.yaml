@@ -272,6 +272,7 @@ stages:
       - motiontrans/geometry.py
       - motiontrans/contract/__init__.py
       - motiontrans/contract/actions.py
+      - motiontrans/contract/openpi.py
       - motiontrans/contract/poses.py
       - motiontrans/contract/protocol.py
       - motiontrans/contract/safety.py
@@ -341,6 +342,7 @@ stages:
       - motiontrans/geometry.py
       - motiontrans/contract/__init__.py
       - motiontrans/contract/actions.py
+      - motiontrans/contract/openpi.py
       - motiontrans/contract/poses.py
       - motiontrans/contract/protocol.py
       - motiontrans/contract/safety.py
@@ -410,6 +412,7 @@ stages:
       - motiontrans/geometry.py
       - motiontrans/contract/__init__.py
       - motiontrans/contract/actions.py
+      - motiontrans/contract/openpi.py
       - motiontrans/contract/poses.py
       - motiontrans/contract/protocol.py
       - motiontrans/contract/safety.py
@@ -479,6 +482,7 @@ stages:
       - motiontrans/geometry.py
       - motiontrans/contract/__init__.py
       - motiontrans/contract/actions.py
+      - motiontrans/contract/openpi.py
       - motiontrans/contract/poses.py
       - motiontrans/contract/protocol.py
       - motiontrans/contract/safety.py

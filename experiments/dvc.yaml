@@ -35,6 +35,7 @@ stages:
       - motiontrans/geometry.py
       - motiontrans/contract/__init__.py
       - motiontrans/contract/actions.py
+      - motiontrans/contract/openpi.py
       - motiontrans/contract/poses.py
       - motiontrans/contract/protocol.py
       - motiontrans/contract/safety.py
@@ -109,6 +110,7 @@ stages:
       - motiontrans/geometry.py
       - motiontrans/contract/__init__.py
       - motiontrans/contract/actions.py
+      - motiontrans/contract/openpi.py
       - motiontrans/contract/poses.py
       - motiontrans/contract/protocol.py
       - motiontrans/contract/safety.py
