@@ -71,7 +71,7 @@ from motiontrans.policy.kernels import torch_runtime, torch_threads
 
 if TYPE_CHECKING:
     from motiontrans.evaluate.labels import LabelDataset, LabelSource
-    from motiontrans.evaluate.replay import ReplaySource
+    from motiontrans.evaluate.replay import ReplayData, ReplaySource
 from motiontrans.sim.episode import evaluation_rng, seed_text
 from motiontrans.sim.robot_demo import ROBOT_HZ
 from motiontrans.sim.scenes import DEFAULT_SCENE, SCENES
@@ -234,7 +234,18 @@ def policy_seed(config: EvaluateConfig, job: Job) -> int:
     return int.from_bytes(hashlib.sha256(text).digest()[:8], "little") >> 1
 
 
-class _Worker:
+@dataclass(frozen=True)
+class ReplaySetup:
+    """One replay job ready to roll out: its env, policy, reset options, trimmed episode."""
+
+    env: Any
+    policy: EvaluationPolicy
+    options: dict[str, Any]
+    data: ReplayData
+    dropped: int  # prepared frames cut before the first reachable one
+
+
+class RolloutWorker:
     """One process's state: the policy and one simulated robot per (task, scene, clutter)."""
 
     def __init__(self, config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
@@ -294,6 +305,25 @@ class _Worker:
             self.label_sets[root] = LabelDataset(root)
         return self.label_sets[root]
 
+    def replay(self, job: Job) -> ReplaySetup:
+        """A replay job's scene, policy and reset options (the episode trimmed to its reachable
+        start; ``dropped``: the frames cut)."""
+        from motiontrans.evaluate.replay import (
+            ReplaySource,
+            load_replay,
+            replay_options,
+            trim_to_reachable_start,
+        )
+
+        c = self.config
+        assert isinstance(job.source, ReplaySource)
+        scene = job.source.scene or evaluation_scene(c, job.task, job.index)
+        data = load_replay(job.source)
+        env = self.env(job.task, scene, bool(data.distractors) or c.distractors)
+        data, dropped = trim_to_reachable_start(data, env.reachable)
+        policy = replay_policy(dataclasses.replace(self.spec, source=job.source), data)
+        return ReplaySetup(env, policy, replay_options(data, c.time_limit_factor), data, dropped)
+
     def run(self, job: Job) -> JobResult:
         from motiontrans.evaluate.labels import LabelSource
 
@@ -310,15 +340,9 @@ class _Worker:
                 policy = labels_policy(dataclasses.replace(self.spec, labels=job.source), data)
             options = labels_options(data, c.time_limit_factor)
         elif job.source is not None:
-            from motiontrans.evaluate.replay import load_replay, replay_options, trim_to_reachable_start
-
-            scene = job.source.scene or evaluation_scene(c, job.task, job.index)
-            data_r = load_replay(job.source)
-            env = self.env(job.task, scene, bool(data_r.distractors) or c.distractors)
-            data_r, dropped = trim_to_reachable_start(data_r, env.reachable)
-            policy = replay_policy(dataclasses.replace(self.spec, source=job.source), data_r)
-            options = replay_options(data_r, c.time_limit_factor)
-            label = f"{job.session_id} (from frame {dropped})" if dropped else job.session_id
+            replay = self.replay(job)
+            env, policy, options = replay.env, replay.policy, replay.options
+            label = f"{job.session_id} (from frame {replay.dropped})" if replay.dropped else job.session_id
         else:
             env = self.env(job.task, evaluation_scene(c, job.task, job.index))
             options["max_steps"] = self.limit(job.task)
@@ -358,7 +382,7 @@ class _Worker:
             env.close()
 
 
-_WORKER: _Worker | None = None
+_WORKER: RolloutWorker | None = None
 
 
 # torch on one thread: one core per worker (the pool is the parallelism), and the numbers a policy
@@ -369,7 +393,7 @@ EVALUATION_TORCH_THREADS = 1
 def _init(config: EvaluateConfig, spec: PolicySpec, out_dir: Path | None) -> None:
     global _WORKER
     torch_runtime(EVALUATION_TORCH_THREADS)  # for the worker process's lifetime
-    _WORKER = _Worker(config, spec, out_dir)
+    _WORKER = RolloutWorker(config, spec, out_dir)
 
 
 def _run(job: Job) -> JobResult:
@@ -423,7 +447,7 @@ def run_jobs(
     """Every rollout, in (task, index) order whatever the worker count."""
     if config.workers == 1 or len(todo) <= 1:
         with torch_threads(EVALUATION_TORCH_THREADS):
-            worker = _Worker(config, spec, out_dir)
+            worker = RolloutWorker(config, spec, out_dir)
             try:
                 yield from (worker.run(job) for job in todo)
             finally:
