@@ -78,6 +78,7 @@ nav:
       - Paper claims in simulation: findings/paper-sim.md
       - The learn preset: findings/learn.md
       - The paper-sim table: findings/paper-sim/results.md
+      - Replay failure analysis: findings/replay/index.md
       - Benchmarks: benchmarks.md
       - What is not here yet: status.md
   - API reference:
