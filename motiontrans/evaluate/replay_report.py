@@ -384,7 +384,7 @@ def plot_replay(run: ReplayRun, facts: dict[str, Any], path: Path, config: Repor
     if run.target is not None:
         ax.plot(*run.target[2][:2], "kx", ms=8, label=run.target[0])
     ax.set(title="from above (world)", xlabel="x (m)", ylabel="y (m)", aspect="equal")
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=6, loc="upper right")
 
     ax = axes[0, 2]
     ax.plot(t_prep, world_targets[:, 2], label="prepared hand base")
@@ -396,7 +396,7 @@ def plot_replay(run: ReplayRun, facts: dict[str, Any], path: Path, config: Repor
     if run.target is not None:
         ax.axhline(run.target[2][2], color="k", lw=0.8, ls=":", label=run.target[0])
     ax.set(title="height", xlabel="replay time (s)", ylabel="z (m)")
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=6, loc="upper right")
 
     ax = axes[1, 0]
     for j, prop in enumerate(run.props):
@@ -405,7 +405,7 @@ def plot_replay(run: ReplayRun, facts: dict[str, Any], path: Path, config: Repor
     if held.any():
         ax.fill_between(t, 0, 1, where=held, transform=ax.get_xaxis_transform(), alpha=0.1, label="held")
     ax.set(title="hand contact normal force", xlabel="replay time (s)", ylabel="N")
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=6, loc="upper right")
 
     ax = axes[1, 1]
     if run.target is not None:
@@ -416,7 +416,7 @@ def plot_replay(run: ReplayRun, facts: dict[str, Any], path: Path, config: Repor
         ax.plot(t, np.linalg.norm(hand - point, axis=1), "k", label="distance")
         ax.axhline(0.0, color="0.5", lw=0.5)
         ax.set(title=f"{which} point to the {label}", xlabel="replay time (s)", ylabel="m")
-        ax.legend(fontsize=6)
+        ax.legend(fontsize=6, loc="upper right")
     else:
         ax.set_axis_off()
 
@@ -425,7 +425,7 @@ def plot_replay(run: ReplayRun, facts: dict[str, Any], path: Path, config: Repor
         ax.plot(t, np.degrees(trace.joint(joint)), label=joint)
     if trace.joint_names:
         ax.set(title="articulated joints", xlabel="replay time (s)", ylabel="deg")
-        ax.legend(fontsize=6)
+        ax.legend(fontsize=6, loc="upper right")
     else:
         ax.axis("off")
         lines = [f"{'+' if ok else '-'} {name}" for name, ok in run.stages]
