@@ -49,6 +49,7 @@ from motiontrans.policy.checkpoint import (
     dataset_fingerprint,
     write_policy_files,
 )
+from motiontrans.policy.kernels import torch_threads
 from motiontrans.policy.model import WHOLE_BATCH, BatchShare, DiffusionPolicy
 from motiontrans.policy.policy import build_model, policy_metadata
 from motiontrans.train.card import model_card
@@ -328,18 +329,6 @@ def _intra_op_threads(config: TrainConfig, device: torch.device) -> int:
     return 1 if device.type == "cpu" and config.deterministic else 0
 
 
-@contextlib.contextmanager
-def _torch_threads(threads: int) -> Iterator[None]:
-    """Run the block with ``threads`` torch intra-op threads (0: as they are), then restore them."""
-    previous = torch.get_num_threads()
-    if threads:
-        torch.set_num_threads(threads)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
-
-
 def train(
     dataset_dir: Path | str,
     out_dir: Path | str,
@@ -366,7 +355,7 @@ def train(
     device = _device(config, ranks)
     deterministic = device.type == "cpu" and config.deterministic
     with (
-        _torch_threads(_intra_op_threads(config, device)),
+        torch_threads(_intra_op_threads(config, device)),
         _deterministic_algorithms(deterministic),
         _process_group(ranks, config, device),
     ):
