@@ -2,8 +2,8 @@
 LeRobotDataset v3.0 folder that LeRobot opens offline (``LeRobotDataset(repo_id, root=DIR)``).
 
 The project never uploads; ``huggingface-cli upload <user>/<name> DIR . --repo-type dataset`` does
-(README). Params section ``export_lerobot`` maps onto :class:`ExportConfig`; the shared ``loader``
-section gives the cotraining weights.
+(docs/stages/export-lerobot.md). Params section ``export_lerobot`` maps onto :class:`ExportConfig`;
+the shared ``loader`` section gives the cotraining weights.
 """
 
 from __future__ import annotations

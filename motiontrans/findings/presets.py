@@ -58,8 +58,9 @@ LEARN = Preset(
     ),
     run=(
         *_RECIPE,
-        # candidate B (README): batch 64 on a 6,500-step cosine, SR 0.58 after 4,000 steps (50 CPU-min),
-        # against 0.35 for batch 32 on a 12,000-step schedule after 6,000 steps (42 CPU-min)
+        # candidate B (docs/findings/learn.md): batch 64 on a 6,500-step cosine, SR 0.58 after 4,000
+        # steps (50 CPU-min), against 0.35 for batch 32 on a 12,000-step schedule after 6,000 steps
+        # (42 CPU-min)
         ("train.steps", 6500),
         ("train.batch_size", 64),
         ("train.warmup_steps", 500),

@@ -1,6 +1,6 @@
 """Shards (``motiontrans.dataset``, format 1) -> a LeRobotDataset v3.0 folder (:mod:`.layout`).
 
-What maps to what (the README carries the same table):
+What maps to what (docs/stages/export-lerobot.md carries the same table):
 
 - ``observation.state`` (float64, 15, ``schema.STATE_NAMES``) = the shards' ``state``, bit for bit;
 - ``action`` (float64, 15) = the NEXT frame's state (LeRobot's actions are absolute targets); the last
