@@ -14,7 +14,7 @@ export PREFECT_HOME ?= $(CURDIR)/.prefect
 # dvc.yaml's stage commands call `motiontrans` from the project's environment.
 export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 
-.PHONY: venv demo test docs lint clean-venv
+.PHONY: venv demo test test-fast docs lint clean-venv
 
 venv: $(STAMP)
 
@@ -50,6 +50,11 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -n 2 --dist loadscope
+
+# The suite without the tests marked slow (pytest -m "not slow"): a quick check while working.
+# CI runs `make test`, the whole suite.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -n 2 --dist loadscope -m "not slow"
 
 # The documentation site (mkdocs.yml, docs/) into site/; --strict: a broken link or anchor, or an
 # API page mkdocstrings cannot render, fails the build. CI runs it after `make test`.

@@ -47,6 +47,7 @@ def _config() -> EvaluateConfig:
     )
 
 
+@pytest.mark.slow
 def test_each_human_task_replays_as_measured(inputs: ReplayInputs, tmp_path: Path) -> None:
     result = evaluate(_config(), tmp_path / "replay", replay=inputs)
     got = {}
@@ -62,6 +63,7 @@ def test_each_human_task_replays_as_measured(inputs: ReplayInputs, tmp_path: Pat
         assert (facts["status"], reason in facts["reason"]) == ("ingest: rejected", True), facts
 
 
+@pytest.mark.slow
 def test_the_report_reruns_the_replays(inputs: ReplayInputs, tmp_path: Path) -> None:
     facts = replay_report(_config(), inputs, tmp_path / "report")
     assert [(f["session"], f["success"], f["score"], f["first_missed"]) for f in facts] == [

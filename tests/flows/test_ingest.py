@@ -30,6 +30,7 @@ def _run(inbox: Path | str, repo: Path, **kwargs: object) -> dict:
     return ingest_inbox(inbox=str(inbox), repo=str(repo), **options)
 
 
+@pytest.mark.slow
 def test_ingest_stores_quarantines_rebuilds_and_versions(tmp_path: Path) -> None:
     remote = tmp_path / "dvc-remote"
     repo = make_repo(tmp_path / "repo", remote=remote)

@@ -14,6 +14,8 @@ import subprocess
 import time
 from pathlib import Path
 
+import pytest
+
 from motiontrans import store as st
 from motiontrans.index import load_index
 from tests.flows.helpers import AUTHOR, BIN, drop, dvc, git, make_repo, prefect_env, recordings
@@ -66,6 +68,7 @@ def _kill_delay(rng: random.Random) -> float:
     return round(rng.uniform(0.0, 0.5) if rng.random() < 0.5 else rng.uniform(0.5, 3.0), 3)
 
 
+@pytest.mark.slow
 def test_kill_9_at_random_points_then_rerun(tmp_path: Path, prefect_api: str) -> None:
     seed = random.SystemRandom().randrange(2**32)
     rng = random.Random(seed)

@@ -113,6 +113,7 @@ def _per_session(ids: dict[str, str]) -> set[str]:
     return out
 
 
+@pytest.mark.slow
 def test_rebuild_parallel_runs_session_stages_on_dask_then_dvc_for_aggregates(tmp_path: Path) -> None:
     repo = make_repo(tmp_path / "repo", dvc_yaml="")
     (repo / "dvc.yaml").write_text(_dvc_yaml())

@@ -75,6 +75,7 @@ def _api(url: str, path: str, body: dict | None = None) -> object:
         return json.loads(response.read())
 
 
+@pytest.mark.slow
 def test_serve_ingest_on_a_schedule(tmp_path: Path) -> None:
     port = _free_port()
     api = f"http://127.0.0.1:{port}/api"

@@ -10,6 +10,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import pytest
 import torch
 
 from motiontrans.dataset.loader import LoaderConfig
@@ -30,6 +31,7 @@ def _command(*launcher: str, dataset: Path, out: Path, params: Path) -> list[str
     ]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_two_gloo_processes_train_like_one(colour_shards: Path, tmp_path: Path) -> None:
     config = replace(QUICK, steps=6, batch_size=4, checkpoint_every=3, num_workers=1)
     params = _params(tmp_path / "params.yaml", config)

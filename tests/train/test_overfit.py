@@ -106,6 +106,7 @@ def chunk_errors(policy: Policy, episode: Episode) -> ChunkErrors:
     )
 
 
+@pytest.mark.slow
 def test_a_policy_trained_on_one_episode_reproduces_its_actions(episode: Episode, tmp_path: Path) -> None:
     assert len(episode.dataset) == 40
     result = train(

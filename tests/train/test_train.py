@@ -121,6 +121,7 @@ def _params(path: Path, config: TrainConfig) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_kill_9_and_rerun_gives_the_uninterrupted_weights(colour_shards: Path, tmp_path: Path) -> None:
     """Both runs are fresh CLI processes, as a user runs them (no state of this test process)."""
     config = replace(QUICK, steps=40, checkpoint_every=5)

@@ -113,6 +113,7 @@ def _outputs(folder: Path) -> dict[str, bytes]:
     return {name: (folder / name).read_bytes() for name in names}
 
 
+@pytest.mark.slow
 def test_validation_figures_best_checkpoint_and_resume(val_shards: Path, tmp_path: Path) -> None:
     image = SMALL.transform()
     whole = train(val_shards, tmp_path / "whole", VALIDATED, LOADER, image, tmp_path / "s1", progress=False)
